@@ -1,0 +1,186 @@
+//! The companion daemon's shell: owns the MAVLink UDP socket and races every await against
+//! the shutdown signal. Everything it decides is delegated to the pure cores.
+
+use std::future::Future;
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use mavlink::dialects::common::{HEARTBEAT_DATA, MavAutopilot, MavMessage, MavModeFlag, MavState, MavType};
+use mavlink::MavHeader;
+use tokio::net::UdpSocket;
+use tokio::time::{Instant, MissedTickBehavior};
+use tracing::{info, warn};
+
+use crate::config::CompanionConfig;
+use crate::link::{AutopilotTracker, LinkCounters, LinkEvent, parse_datagram};
+
+/// Why the daemon could not start or stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum DaemonError {
+    #[error("cannot bind MAVLink socket {addr}: {source}")]
+    Bind { addr: SocketAddr, source: std::io::Error },
+    #[error("MAVLink socket error: {0}")]
+    Socket(#[from] std::io::Error),
+}
+
+/// What a finished run saw.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DaemonSummary {
+    pub link: LinkCounters,
+    pub heartbeats_sent: u64,
+}
+
+/// A bound, not yet running companion.
+#[derive(Debug)]
+pub struct Daemon {
+    cfg: CompanionConfig,
+    socket: UdpSocket,
+}
+
+impl Daemon {
+    /// Bind the MAVLink socket (so that callers can log the address or notify systemd).
+    pub async fn bind(cfg: CompanionConfig) -> Result<Self, DaemonError> {
+        let addr = cfg.mavlink.listen;
+        let socket = UdpSocket::bind(addr).await.map_err(|source| DaemonError::Bind { addr, source })?;
+        Ok(Self { cfg, socket })
+    }
+
+    /// The address actually bound (useful with port 0).
+    pub fn local_addr(&self) -> Result<SocketAddr, DaemonError> {
+        Ok(self.socket.local_addr()?)
+    }
+
+    /// Run until `shutdown` completes.
+    pub async fn run(self, shutdown: impl Future<Output = ()>) -> Result<DaemonSummary, DaemonError> {
+        let m = &self.cfg.mavlink;
+        let start = Instant::now();
+        let mut tracker = AutopilotTracker::new(m.autopilot_system_id, m.heartbeat_timeout_ms as f64 / 1000.0);
+        let mut ticker = tokio::time::interval(Duration::from_millis(m.heartbeat_period_ms));
+        ticker.set_missed_tick_behavior(MissedTickBehavior::Delay);
+        let mut buf = vec![0u8; 65_536];
+        let mut frames = Vec::new();
+        let mut events = Vec::new();
+        let mut out = Vec::with_capacity(280);
+        let mut peer: Option<SocketAddr> = None;
+        let mut sequence: u8 = 0;
+        let mut heartbeats_sent = 0;
+        tokio::pin!(shutdown);
+        loop {
+            tokio::select! {
+                () = &mut shutdown => break,
+                received = self.socket.recv_from(&mut buf) => {
+                    let (len, from) = match received {
+                        Ok(r) => r,
+                        // ICMP port-unreachable from an earlier send shows up here on Linux.
+                        Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
+                        Err(e) => return Err(e.into()),
+                    };
+                    parse_datagram(&buf[..len], &mut frames);
+                    tracker.count_datagram(frames.len());
+                    let t_s = start.elapsed().as_secs_f64();
+                    for (header, msg) in &frames {
+                        if header.system_id == u32::from(m.autopilot_system_id) && matches!(msg, MavMessage::HEARTBEAT(_)) {
+                            peer = Some(from);
+                        }
+                        tracker.on_message(t_s, header, msg, &mut events);
+                    }
+                    for ev in events.drain(..) {
+                        log_event(ev);
+                    }
+                }
+                _ = ticker.tick() => {
+                    if let Some(ev) = tracker.on_tick(start.elapsed().as_secs_f64()) {
+                        log_event(ev);
+                    }
+                    if let Some(to) = peer {
+                        out.clear();
+                        let header = MavHeader { system_id: u32::from(m.system_id), component_id: m.component_id, sequence };
+                        sequence = sequence.wrapping_add(1);
+                        if mavlink::write_v2_msg(&mut out, header, &own_heartbeat()).is_ok() {
+                            match self.socket.send_to(&out, to).await {
+                                Ok(_) => heartbeats_sent += 1,
+                                Err(e) => warn!(error = %e, peer = %to, "cannot send HEARTBEAT"),
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let link = tracker.counters();
+        info!(datagrams = link.datagrams, messages = link.messages, garbage = link.garbage_datagrams, heartbeats_sent, "companion stopped");
+        Ok(DaemonSummary { link, heartbeats_sent })
+    }
+}
+
+fn own_heartbeat() -> MavMessage {
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: MavModeFlag::empty(),
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    })
+}
+
+fn log_event(ev: LinkEvent) {
+    match ev {
+        LinkEvent::Connected(v) => info!(armed = v.armed, mode = ?v.mode, "autopilot connected"),
+        LinkEvent::ModeChanged { from, to } => info!(from = ?from, to = ?to, "autopilot mode changed"),
+        LinkEvent::ArmedChanged { armed } => info!(armed, "autopilot arming changed"),
+        LinkEvent::Lost => warn!("autopilot link lost"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use neuronav_protocol::px4::Px4Mode;
+
+    fn autopilot_heartbeat() -> Vec<u8> {
+        let msg = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: Px4Mode::AutoLoiter.custom_mode(),
+            mavtype: MavType::MAV_TYPE_QUADROTOR,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+            base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+            system_status: MavState::MAV_STATE_STANDBY,
+            mavlink_version: 3,
+        });
+        let mut buf = Vec::new();
+        mavlink::write_v2_msg(&mut buf, MavHeader { system_id: 1, component_id: 1, sequence: 0 }, &msg).unwrap();
+        buf
+    }
+
+    #[tokio::test]
+    async fn answers_the_autopilot_with_its_own_heartbeat_and_survives_garbage() {
+        let mut cfg = CompanionConfig::default();
+        cfg.mavlink.listen = "127.0.0.1:0".parse().unwrap();
+        cfg.mavlink.heartbeat_period_ms = 100;
+        let daemon = Daemon::bind(cfg).await.unwrap();
+        let addr = daemon.local_addr().unwrap();
+        let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+        let task = tokio::spawn(daemon.run(async { stop_rx.await.ok(); }));
+
+        let autopilot = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        autopilot.send_to(&[0xFD, 0xFF, 0x00, 0x42], addr).await.unwrap();
+        autopilot.send_to(&autopilot_heartbeat(), addr).await.unwrap();
+
+        let mut buf = [0u8; 512];
+        let (len, _) = tokio::time::timeout(Duration::from_secs(5), autopilot.recv_from(&mut buf))
+            .await
+            .expect("companion heartbeat within 5 s")
+            .unwrap();
+        let mut frames = Vec::new();
+        parse_datagram(&buf[..len], &mut frames);
+        let (header, msg) = frames.first().expect("a valid MAVLink frame");
+        assert_eq!((header.system_id, header.component_id), (1, 191));
+        assert!(matches!(msg, MavMessage::HEARTBEAT(hb) if hb.mavtype == MavType::MAV_TYPE_ONBOARD_CONTROLLER));
+
+        stop_tx.send(()).unwrap();
+        let summary = tokio::time::timeout(Duration::from_secs(5), task).await.unwrap().unwrap().unwrap();
+        assert_eq!(summary.link.datagrams, 2);
+        assert_eq!(summary.link.garbage_datagrams, 1);
+        assert_eq!(summary.link.heartbeats, 1);
+        assert!(summary.heartbeats_sent >= 1);
+    }
+}

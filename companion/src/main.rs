@@ -1,0 +1,86 @@
+//! `neuronav-companion`: the companion-computer daemon. Thin: CLI, config, logging, then
+//! hand over to the library.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Parser;
+use neuronav_companion::CompanionConfig;
+use neuronav_companion::daemon::Daemon;
+use tracing::info;
+
+/// neuronav companion: flies a drone through moving gates with an event camera.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Cli {
+    /// TOML configuration file (defaults are documented in deploy/neuronav-companion.toml).
+    #[arg(short, long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Override the MAVLink listen address, e.g. 0.0.0.0:14540.
+    #[arg(long, value_name = "ADDR")]
+    mavlink_listen: Option<std::net::SocketAddr>,
+    /// Parse and validate the configuration, print it, and exit.
+    #[arg(long)]
+    check_config: bool,
+}
+
+fn main() -> anyhow::Result<()> {
+    let cli = Cli::parse();
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .init();
+
+    let mut cfg = match &cli.config {
+        Some(path) => CompanionConfig::load(path).with_context(|| format!("loading {}", path.display()))?,
+        None => CompanionConfig::default(),
+    };
+    if let Some(addr) = cli.mavlink_listen {
+        cfg.mavlink.listen = addr;
+    }
+    cfg.validate().context("validating configuration")?;
+    if cli.check_config {
+        info!(?cfg, "configuration is valid");
+        return Ok(());
+    }
+
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("starting the tokio runtime")?;
+    runtime.block_on(async move {
+        let daemon = Daemon::bind(cfg.clone()).await?;
+        info!(vehicle = %cfg.vehicle_id, mavlink = %daemon.local_addr()?, "companion listening");
+        // Tell systemd (Type=notify) we are up; a no-op outside systemd.
+        let _ = sd_notify::notify(false, &[sd_notify::NotifyState::Ready]);
+        let summary = daemon.run(shutdown_signal()).await?;
+        info!(?summary, "bye");
+        anyhow::Ok(())
+    })
+}
+
+async fn shutdown_signal() {
+    let ctrl_c = tokio::signal::ctrl_c();
+    #[cfg(unix)]
+    {
+        let mut term = match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(s) => s,
+            Err(_) => {
+                let _ = ctrl_c.await;
+                return;
+            }
+        };
+        tokio::select! {
+            _ = ctrl_c => {},
+            _ = term.recv() => {},
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = ctrl_c.await;
+    }
+    info!("shutdown requested");
+}

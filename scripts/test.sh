@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Runs every test of neuronav: Rust unit, property and integration tests, the fuzz
+# target's build, and the Python end-to-end tests with real clients (pymavlink, MAVSDK,
+# MAVProxy, eclipse-zenoh) against the real binaries. Creates its own Python venv (.venv).
+#
+#   scripts/test.sh            # everything
+#   scripts/test.sh -k mavsdk  # extra arguments go to pytest
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+echo "== build (release profile: one build serves tests, binaries and benches)"
+cargo build --release --workspace --all-targets --locked
+
+echo "== cargo test"
+cargo test --release --workspace --locked
+
+echo "== fuzz target builds"
+cargo build --release --locked --manifest-path protocol/fuzz/Cargo.toml
+
+echo "== python end-to-end tests"
+scripts/python-env.sh
+NEURONAV_BIN_DIR="$PWD/target/release" .venv/bin/python -m pytest tests/python -v "$@"

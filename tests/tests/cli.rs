@@ -1,0 +1,68 @@
+//! The binaries behave as command-line tools: `--help`, `--version`, and a bad config is a
+//! clear error with a non-zero exit, never a panic.
+
+use std::io::Write;
+use std::time::Duration;
+
+use neuronav_tests::{command, run_with_timeout};
+
+const T: Duration = Duration::from_secs(20);
+
+#[test]
+fn both_binaries_print_help_and_version() {
+    for bin in ["neuronav-companion", "neuronav-sim"] {
+        let mut cmd = command(bin);
+        cmd.arg("--help");
+        let out = run_with_timeout(cmd, T);
+        assert!(out.status.success(), "{bin} --help failed: {out:?}");
+        let help = String::from_utf8_lossy(&out.stdout);
+        assert!(help.contains("Usage"), "{bin} --help: {help}");
+
+        let mut cmd = command(bin);
+        cmd.arg("--version");
+        let out = run_with_timeout(cmd, T);
+        assert!(out.status.success());
+        let version = String::from_utf8_lossy(&out.stdout);
+        assert!(version.contains(env!("CARGO_PKG_VERSION")), "{bin} --version: {version}");
+    }
+}
+
+#[test]
+fn companion_checks_the_shipped_config() {
+    let mut cmd = command("neuronav-companion");
+    cmd.args(["--config", concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/neuronav-companion.toml"), "--check-config"]);
+    let out = run_with_timeout(cmd, T);
+    assert!(out.status.success(), "{out:?}");
+}
+
+#[test]
+fn companion_rejects_a_bad_config_clearly() {
+    let mut file = tempfile::NamedTempFile::new().unwrap();
+    writeln!(file, "[mavlink]\nheartbeat_timeout_ms = 1\n").unwrap();
+    let mut cmd = command("neuronav-companion");
+    cmd.args(["--check-config", "--config"]).arg(file.path());
+    let out = run_with_timeout(cmd, T);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("mavlink.heartbeat_timeout_ms"), "stderr: {err}");
+    assert!(!err.contains("panicked"), "stderr: {err}");
+
+    let mut cmd = command("neuronav-companion");
+    cmd.args(["--config", "/nonexistent/companion.toml"]);
+    let out = run_with_timeout(cmd, T);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/companion.toml"));
+}
+
+#[test]
+fn companion_stops_cleanly_on_ctrl_c() {
+    let port = neuronav_tests::free_udp_port();
+    let mut cmd = command("neuronav-companion");
+    cmd.args(["--mavlink-listen", &format!("127.0.0.1:{port}")])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped());
+    let mut child = neuronav_tests::ChildGuard::new(cmd.spawn().unwrap());
+    std::thread::sleep(Duration::from_millis(500));
+    let status = child.interrupt(Duration::from_secs(10)).expect("exits within 10 s of SIGINT");
+    assert!(status.success(), "exit status {status:?}");
+}
