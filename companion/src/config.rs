@@ -101,7 +101,11 @@ impl CompanionConfig {
             return Err(invalid("mavlink.autopilot_system_id", 0, "must be 1..=255"));
         }
         if !(100..=60_000).contains(&m.heartbeat_timeout_ms) {
-            return Err(invalid("mavlink.heartbeat_timeout_ms", m.heartbeat_timeout_ms, "must be 100..=60000"));
+            return Err(invalid(
+                "mavlink.heartbeat_timeout_ms",
+                m.heartbeat_timeout_ms,
+                "must be 100..=60000",
+            ));
         }
         if !(100..=10_000).contains(&m.heartbeat_period_ms) {
             return Err(invalid("mavlink.heartbeat_period_ms", m.heartbeat_period_ms, "must be 100..=10000"));

@@ -5,8 +5,8 @@ use std::future::Future;
 use std::net::SocketAddr;
 use std::time::Duration;
 
-use mavlink::dialects::common::{HEARTBEAT_DATA, MavAutopilot, MavMessage, MavModeFlag, MavState, MavType};
 use mavlink::MavHeader;
+use mavlink::dialects::common::{HEARTBEAT_DATA, MavAutopilot, MavMessage, MavModeFlag, MavState, MavType};
 use tokio::net::UdpSocket;
 use tokio::time::{Instant, MissedTickBehavior};
 use tracing::{info, warn};
@@ -54,7 +54,8 @@ impl Daemon {
     pub async fn run(self, shutdown: impl Future<Output = ()>) -> Result<DaemonSummary, DaemonError> {
         let m = &self.cfg.mavlink;
         let start = Instant::now();
-        let mut tracker = AutopilotTracker::new(m.autopilot_system_id, m.heartbeat_timeout_ms as f64 / 1000.0);
+        let mut tracker =
+            AutopilotTracker::new(m.autopilot_system_id, m.heartbeat_timeout_ms as f64 / 1000.0);
         let mut ticker = tokio::time::interval(Duration::from_millis(m.heartbeat_period_ms));
         ticker.set_missed_tick_behavior(MissedTickBehavior::Delay);
         let mut buf = vec![0u8; 65_536];
@@ -107,7 +108,13 @@ impl Daemon {
             }
         }
         let link = tracker.counters();
-        info!(datagrams = link.datagrams, messages = link.messages, garbage = link.garbage_datagrams, heartbeats_sent, "companion stopped");
+        info!(
+            datagrams = link.datagrams,
+            messages = link.messages,
+            garbage = link.garbage_datagrams,
+            heartbeats_sent,
+            "companion stopped"
+        );
         Ok(DaemonSummary { link, heartbeats_sent })
     }
 }
@@ -147,7 +154,8 @@ mod tests {
             mavlink_version: 3,
         });
         let mut buf = Vec::new();
-        mavlink::write_v2_msg(&mut buf, MavHeader { system_id: 1, component_id: 1, sequence: 0 }, &msg).unwrap();
+        mavlink::write_v2_msg(&mut buf, MavHeader { system_id: 1, component_id: 1, sequence: 0 }, &msg)
+            .unwrap();
         buf
     }
 
@@ -159,7 +167,9 @@ mod tests {
         let daemon = Daemon::bind(cfg).await.unwrap();
         let addr = daemon.local_addr().unwrap();
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-        let task = tokio::spawn(daemon.run(async { stop_rx.await.ok(); }));
+        let task = tokio::spawn(daemon.run(async {
+            stop_rx.await.ok();
+        }));
 
         let autopilot = UdpSocket::bind("127.0.0.1:0").await.unwrap();
         autopilot.send_to(&[0xFD, 0xFF, 0x00, 0x42], addr).await.unwrap();
@@ -174,7 +184,9 @@ mod tests {
         parse_datagram(&buf[..len], &mut frames);
         let (header, msg) = frames.first().expect("a valid MAVLink frame");
         assert_eq!((header.system_id, header.component_id), (1, 191));
-        assert!(matches!(msg, MavMessage::HEARTBEAT(hb) if hb.mavtype == MavType::MAV_TYPE_ONBOARD_CONTROLLER));
+        assert!(
+            matches!(msg, MavMessage::HEARTBEAT(hb) if hb.mavtype == MavType::MAV_TYPE_ONBOARD_CONTROLLER)
+        );
 
         stop_tx.send(()).unwrap();
         let summary = tokio::time::timeout(Duration::from_secs(5), task).await.unwrap().unwrap().unwrap();

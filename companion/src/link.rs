@@ -7,7 +7,7 @@
 //! in [`crate::daemon`].
 
 use mavlink::dialects::common::{MavAutopilot, MavMessage, MavModeFlag};
-use mavlink::{MavHeader, MavlinkVersion, MavlinkReader};
+use mavlink::{MavHeader, MavlinkReader, MavlinkVersion};
 use neuronav_protocol::px4::Px4Mode;
 
 /// What the companion currently knows of the autopilot.
@@ -24,8 +24,13 @@ pub struct AutopilotView {
 pub enum LinkEvent {
     /// First HEARTBEAT after start or after a loss.
     Connected(AutopilotView),
-    ModeChanged { from: Option<Px4Mode>, to: Option<Px4Mode> },
-    ArmedChanged { armed: bool },
+    ModeChanged {
+        from: Option<Px4Mode>,
+        to: Option<Px4Mode>,
+    },
+    ArmedChanged {
+        armed: bool,
+    },
     /// No HEARTBEAT for longer than the timeout.
     Lost,
 }
@@ -54,7 +59,13 @@ pub struct AutopilotTracker {
 
 impl AutopilotTracker {
     pub fn new(autopilot_system_id: u8, timeout_s: f64) -> Self {
-        Self { autopilot_system_id, timeout_s, last_heartbeat_s: None, view: None, counters: LinkCounters::default() }
+        Self {
+            autopilot_system_id,
+            timeout_s,
+            last_heartbeat_s: None,
+            view: None,
+            counters: LinkCounters::default(),
+        }
     }
 
     /// The autopilot as last seen, `None` while the link is down.
@@ -67,7 +78,13 @@ impl AutopilotTracker {
     }
 
     /// Feed one decoded message received at `t_s`; returns the changes it caused.
-    pub fn on_message(&mut self, t_s: f64, header: &MavHeader, msg: &MavMessage, events: &mut Vec<LinkEvent>) {
+    pub fn on_message(
+        &mut self,
+        t_s: f64,
+        header: &MavHeader,
+        msg: &MavMessage,
+        events: &mut Vec<LinkEvent>,
+    ) {
         self.counters.messages += 1;
         if header.system_id != u32::from(self.autopilot_system_id) {
             self.counters.foreign_messages += 1;
@@ -163,13 +180,23 @@ mod tests {
         let h = MavHeader { system_id: 1, component_id: 1, sequence: 0 };
         let mut ev = Vec::new();
         t.on_message(0.0, &h, &heartbeat(Px4Mode::AutoLoiter.custom_mode(), false), &mut ev);
-        assert_eq!(ev, vec![LinkEvent::Connected(AutopilotView { armed: false, mode: Some(Px4Mode::AutoLoiter), custom_mode: 50_593_792 })]);
+        assert_eq!(
+            ev,
+            vec![LinkEvent::Connected(AutopilotView {
+                armed: false,
+                mode: Some(Px4Mode::AutoLoiter),
+                custom_mode: 50_593_792
+            })]
+        );
         ev.clear();
         t.on_message(1.0, &h, &heartbeat(Px4Mode::Offboard.custom_mode(), true), &mut ev);
-        assert_eq!(ev, vec![
-            LinkEvent::ModeChanged { from: Some(Px4Mode::AutoLoiter), to: Some(Px4Mode::Offboard) },
-            LinkEvent::ArmedChanged { armed: true },
-        ]);
+        assert_eq!(
+            ev,
+            vec![
+                LinkEvent::ModeChanged { from: Some(Px4Mode::AutoLoiter), to: Some(Px4Mode::Offboard) },
+                LinkEvent::ArmedChanged { armed: true },
+            ]
+        );
         assert_eq!(t.on_tick(3.9), None);
         assert_eq!(t.on_tick(4.1), Some(LinkEvent::Lost));
         assert_eq!(t.on_tick(5.0), None, "loss is reported once");

@@ -30,7 +30,11 @@ fn both_binaries_print_help_and_version() {
 #[test]
 fn companion_checks_the_shipped_config() {
     let mut cmd = command("neuronav-companion");
-    cmd.args(["--config", concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/neuronav-companion.toml"), "--check-config"]);
+    cmd.args([
+        "--config",
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/neuronav-companion.toml"),
+        "--check-config",
+    ]);
     let out = run_with_timeout(cmd, T);
     assert!(out.status.success(), "{out:?}");
 }

@@ -1,0 +1,163 @@
+//! Event and depth camera speed: events per second generated and the real-time factor of
+//! physics + autopilot + world + DVS + depth at the three DVS presets, with the gate 2 m
+//! ahead sliding across at 4 m/s (bouncing between ±2 m) in the default room, the vehicle
+//! hovering in offboard mode; then the same while flying forward at 1 m/s (the whole
+//! background moves, so every DVS sample is a full render).
+//!
+//! Run: `cargo bench -p neuronav-sim --bench cameras` (one core; prints a table). Set
+//! `CAMERAS_BENCH_SECONDS` to change the simulated duration per row (default 2) and
+//! `CAMERAS_BENCH_FILTER` (e.g. `davis346 hover`) to run only matching rows.
+
+#![allow(clippy::print_stdout)]
+
+use std::time::Instant;
+
+use nalgebra::Vector3;
+use neuronav_protocol::px4::Px4Mode;
+use neuronav_sim::autopilot::{AutopilotCommand, OffboardSetpoint};
+use neuronav_sim::camera::{SensorOutputs, SensorSuite, SensorsConfig};
+use neuronav_sim::scenario::Scenario;
+use neuronav_sim::sim::Sim;
+
+const SCENARIO: &str = r#"
+name = "cameras-bench"
+seed = 1
+[physics]
+dt_s = 0.001
+[vehicle]
+airframe = "bebop2"
+[[gates]]
+depth_m = 2.0
+speed_m_s = 4.0
+half_range_m = 2.0
+[room]
+"#;
+
+fn vel_sp(v: Vector3<f64>) -> OffboardSetpoint {
+    OffboardSetpoint { vel_ned: Some(v), yaw_rad: Some(0.0), ..OffboardSetpoint::default() }
+}
+
+fn airborne(scenario: &Scenario) -> Sim {
+    let mut sim = Sim::new(scenario).expect("sim");
+    sim.command(AutopilotCommand::Arm { force: false });
+    sim.command(AutopilotCommand::Takeoff { altitude_m: None });
+    sim.run_until(20.0, |s| (s.state().pos_ned.z + 1.5).abs() < 0.05 && s.state().vel_ned.norm() < 0.05);
+    for _ in 0..100 {
+        sim.set_offboard_setpoint(vel_sp(Vector3::zeros()));
+        sim.run_for(0.02);
+    }
+    sim.command(AutopilotCommand::SetMode(Px4Mode::Offboard));
+    sim
+}
+
+struct Row {
+    preset: &'static str,
+    motion: &'static str,
+    sim_s: f64,
+    physics_s: f64,
+    total_s: f64,
+    events: u64,
+    full: u64,
+    incremental: u64,
+    renders: u64,
+    ring_rays: u64,
+    depth_frames: u64,
+}
+
+fn run(preset: &'static str, forward_m_s: f64, seconds: f64, scenario: &Scenario) -> Row {
+    let cfg = SensorsConfig::preset(preset).expect("preset");
+    let mut sim = airborne(scenario);
+    let mut suite = SensorSuite::new(&cfg, 1).expect("suite");
+    let mut out = SensorOutputs::default();
+    let sp = vel_sp(Vector3::new(forward_m_s, 0.0, 0.0));
+    // Warm-up (buffers, first full render) outside the timing.
+    for _ in 0..100 {
+        sim.set_offboard_setpoint(sp);
+        sim.step();
+        suite.step(sim.time_s(), sim.state(), sim.world(), &mut out);
+    }
+    let before = suite.stats();
+    let steps = (seconds / sim.dt_s()).round() as u64;
+    let mut physics = std::time::Duration::ZERO;
+    let mut events = 0u64;
+    let t0 = Instant::now();
+    for k in 0..steps {
+        let p0 = Instant::now();
+        if k % 20 == 0 {
+            sim.set_offboard_setpoint(sp);
+        }
+        sim.step();
+        physics += p0.elapsed();
+        suite.step(sim.time_s(), sim.state(), sim.world(), &mut out);
+        events += out.event_batches.iter().map(|b| b.1.len() as u64).sum::<u64>();
+        std::hint::black_box(&out.depth);
+    }
+    let total = t0.elapsed().as_secs_f64();
+    let after = suite.stats();
+    Row {
+        preset,
+        motion: if forward_m_s > 0.0 { "fwd 1 m/s" } else { "hover" },
+        sim_s: steps as f64 * sim.dt_s(),
+        physics_s: physics.as_secs_f64(),
+        total_s: total,
+        events,
+        full: after.render.full_renders - before.render.full_renders,
+        incremental: after.render.incremental_renders - before.render.incremental_renders,
+        renders: after.dvs_renders - before.dvs_renders,
+        ring_rays: after.render.ring_rays - before.render.ring_rays,
+        depth_frames: after.depth_frames - before.depth_frames,
+    }
+}
+
+fn main() {
+    // `cargo bench` passes `--bench`; `cargo test --benches` runs it as a smoke test.
+    let smoke = !std::env::args().any(|a| a == "--bench");
+    let seconds: f64 = std::env::var("CAMERAS_BENCH_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(if smoke { 0.05 } else { 2.0 });
+    let scenario = Scenario::from_toml_str(SCENARIO).expect("bench scenario");
+    println!(
+        "\n{:<9} {:<10} {:>6} {:>8} {:>8} {:>7} {:>10} {:>9} {:>8} {:>11} {:>10} {:>6}",
+        "preset",
+        "motion",
+        "sim_s",
+        "wall_s",
+        "RTF",
+        "phys_%",
+        "events",
+        "Mev/s_sim",
+        "Mev/s",
+        "renders/s",
+        "full/inc",
+        "depth"
+    );
+    let filter = std::env::var("CAMERAS_BENCH_FILTER").unwrap_or_default();
+    for (forward, preset) in
+        [0.0, 1.0].into_iter().flat_map(|f| ["davis346", "vga640", "hd1280"].map(|p| (f, p)))
+    {
+        let name = format!("{preset} {}", if forward > 0.0 { "fwd" } else { "hover" });
+        if !name.contains(filter.as_str()) {
+            continue;
+        }
+        let r = &run(preset, forward, seconds, &scenario);
+        println!(
+            "{:<9} {:<10} {:>6.2} {:>8.3} {:>7.1}x {:>6.1}% {:>10} {:>9.3} {:>8.2} {:>11.0} {:>10} {:>6}",
+            r.preset,
+            r.motion,
+            r.sim_s,
+            r.total_s,
+            r.sim_s / r.total_s,
+            100.0 * r.physics_s / r.total_s,
+            r.events,
+            r.events as f64 / r.sim_s / 1e6,
+            r.events as f64 / r.total_s / 1e6,
+            r.renders as f64 / r.sim_s,
+            format!("{}/{}", r.full, r.incremental),
+            r.depth_frames,
+        );
+        println!("          ring rays per render: {:.0}", r.ring_rays as f64 / r.renders.max(1) as f64);
+    }
+    println!("\nRTF = simulated seconds per wall-clock second (one core); Mev/s_sim = events per simulated");
+    println!("second (sensor output rate), Mev/s = events generated per wall-clock second.");
+}

@@ -1,0 +1,226 @@
+//! Offboard setpoints and PX4's rules about their stream.
+//!
+//! An [`OffboardSetpoint`] is what the MAVLink shell makes of one
+//! `SET_POSITION_TARGET_LOCAL_NED` after applying its `type_mask` (a field the mask ignores
+//! is `None`). [`OffboardStream`] remembers when setpoints arrived and answers PX4's two
+//! questions: has a stream been established (switching to OFFBOARD is allowed only after
+//! more than [`STREAM_MIN_DURATION_S`] of setpoints at more than 2 Hz), and has it been lost
+//! (no setpoint for `COM_OF_LOSS_T`). Turning a setpoint into a controller target is
+//! [`OffboardSetpoint::to_trajectory`]; flying it is the controllers' job.
+
+use nalgebra::Vector3;
+
+use super::control::TrajectorySetpoint;
+
+/// Longest gap between setpoints that still counts as streaming (2 Hz).
+pub const STREAM_MAX_GAP_S: f64 = 0.5;
+/// How long setpoints must have been streaming before OFFBOARD may be engaged.
+pub const STREAM_MIN_DURATION_S: f64 = 1.0;
+
+/// One offboard setpoint in local NED, SI units. `None` fields are ignored.
+///
+/// Supported combinations (as PX4): position (+ velocity and/or acceleration feed-forward),
+/// velocity (+ acceleration feed-forward), acceleration only; each with yaw, yaw rate or
+/// neither (then the heading is held).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OffboardSetpoint {
+    pub pos_ned: Option<Vector3<f64>>,
+    pub vel_ned: Option<Vector3<f64>>,
+    pub accel_ned: Option<Vector3<f64>>,
+    pub yaw_rad: Option<f64>,
+    pub yaw_rate_rad_s: Option<f64>,
+}
+
+/// Why a setpoint was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SetpointRejection {
+    /// Neither position, velocity nor acceleration is given.
+    NothingToTrack,
+    /// A given field holds NaN or infinity.
+    NotFinite,
+}
+
+impl OffboardSetpoint {
+    /// Check that the setpoint can be flown.
+    pub fn validate(&self) -> Result<(), SetpointRejection> {
+        if self.pos_ned.is_none() && self.vel_ned.is_none() && self.accel_ned.is_none() {
+            return Err(SetpointRejection::NothingToTrack);
+        }
+        let vec_ok = |v: Option<Vector3<f64>>| v.is_none_or(|v| v.iter().all(|c| c.is_finite()));
+        let f_ok = |v: Option<f64>| v.is_none_or(f64::is_finite);
+        if vec_ok(self.pos_ned)
+            && vec_ok(self.vel_ned)
+            && vec_ok(self.accel_ned)
+            && f_ok(self.yaw_rad)
+            && f_ok(self.yaw_rate_rad_s)
+        {
+            Ok(())
+        } else {
+            Err(SetpointRejection::NotFinite)
+        }
+    }
+
+    /// The controller target for this setpoint. `held_yaw_rad` is the heading to keep when
+    /// the setpoint gives none (with a yaw rate it is the integrated heading).
+    pub fn to_trajectory(&self, held_yaw_rad: f64) -> TrajectorySetpoint {
+        let nan = Vector3::repeat(f64::NAN);
+        TrajectorySetpoint {
+            pos_ned: self.pos_ned.unwrap_or(nan),
+            vel_ned: match (self.pos_ned, self.vel_ned) {
+                (_, Some(v)) => v,
+                (Some(_), None) => Vector3::zeros(),
+                (None, None) => nan,
+            },
+            acc_ned: self.accel_ned.unwrap_or_else(Vector3::zeros),
+            yaw_rad: self.yaw_rad.unwrap_or(held_yaw_rad),
+            yaw_rate_rad_s: if self.yaw_rad.is_some() { 0.0 } else { self.yaw_rate_rad_s.unwrap_or(0.0) },
+        }
+    }
+}
+
+/// Arrival times of the setpoint stream.
+#[derive(Debug, Clone, Default)]
+pub struct OffboardStream {
+    last: Option<OffboardSetpoint>,
+    last_t_s: f64,
+    stream_start_t_s: f64,
+    received: u64,
+    rejected: u64,
+}
+
+impl OffboardStream {
+    /// Record a setpoint received at `t_s`. Invalid setpoints are counted and do not
+    /// refresh the stream.
+    pub fn receive(&mut self, t_s: f64, sp: OffboardSetpoint) -> Result<(), SetpointRejection> {
+        if let Err(e) = sp.validate() {
+            self.rejected += 1;
+            return Err(e);
+        }
+        let continuing = self.last.is_some() && t_s - self.last_t_s <= STREAM_MAX_GAP_S;
+        if !continuing {
+            self.stream_start_t_s = t_s;
+        }
+        self.last = Some(sp);
+        self.last_t_s = t_s;
+        self.received += 1;
+        Ok(())
+    }
+
+    /// The most recent valid setpoint.
+    pub fn latest(&self) -> Option<&OffboardSetpoint> {
+        self.last.as_ref()
+    }
+
+    /// True if setpoints have been arriving at more than 2 Hz for more than
+    /// [`STREAM_MIN_DURATION_S`] up to `t_s`: OFFBOARD may be engaged.
+    pub fn established(&self, t_s: f64) -> bool {
+        self.last.is_some()
+            && t_s - self.last_t_s <= STREAM_MAX_GAP_S
+            && self.last_t_s - self.stream_start_t_s >= STREAM_MIN_DURATION_S
+    }
+
+    /// True if no setpoint arrived for longer than `timeout_s` (`COM_OF_LOSS_T`).
+    pub fn lost(&self, t_s: f64, timeout_s: f64) -> bool {
+        self.last.is_none() || t_s - self.last_t_s > timeout_s
+    }
+
+    /// Time of the last valid setpoint.
+    pub fn last_t_s(&self) -> Option<f64> {
+        self.last.map(|_| self.last_t_s)
+    }
+
+    /// Valid setpoints received.
+    pub fn received(&self) -> u64 {
+        self.received
+    }
+
+    /// Setpoints refused as invalid.
+    pub fn rejected(&self) -> u64 {
+        self.rejected
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn vel(v: [f64; 3]) -> OffboardSetpoint {
+        OffboardSetpoint { vel_ned: Some(Vector3::from(v)), ..Default::default() }
+    }
+
+    #[test]
+    fn stream_needs_more_than_a_second_at_2_hz() {
+        let mut s = OffboardStream::default();
+        assert!(!s.established(0.0));
+        for i in 0..=10 {
+            s.receive(f64::from(i) * 0.1, vel([1.0, 0.0, 0.0])).unwrap();
+        }
+        // 1.0 s of setpoints at 10 Hz.
+        assert!(s.established(1.0));
+        assert!(s.established(1.5));
+        // Too old.
+        assert!(!s.established(1.51));
+        // A gap restarts the stream.
+        s.receive(3.0, vel([0.0; 3])).unwrap();
+        assert!(!s.established(3.0));
+    }
+
+    #[test]
+    fn slow_stream_is_not_established() {
+        let mut s = OffboardStream::default();
+        for i in 0..10 {
+            s.receive(f64::from(i) * 0.6, vel([0.0; 3])).unwrap();
+            assert!(!s.established(f64::from(i) * 0.6));
+        }
+    }
+
+    #[test]
+    fn loss_after_timeout_not_before() {
+        let mut s = OffboardStream::default();
+        assert!(s.lost(0.0, 1.0));
+        s.receive(2.0, vel([0.0; 3])).unwrap();
+        assert!(!s.lost(2.9, 1.0));
+        assert!(!s.lost(3.0, 1.0));
+        assert!(s.lost(3.001, 1.0));
+    }
+
+    #[test]
+    fn invalid_setpoints_are_counted_and_ignored() {
+        let mut s = OffboardStream::default();
+        assert_eq!(s.receive(0.0, OffboardSetpoint::default()), Err(SetpointRejection::NothingToTrack));
+        assert_eq!(s.receive(0.0, vel([f64::NAN, 0.0, 0.0])), Err(SetpointRejection::NotFinite));
+        let sp = OffboardSetpoint { yaw_rad: Some(f64::INFINITY), ..vel([0.0; 3]) };
+        assert_eq!(s.receive(0.0, sp), Err(SetpointRejection::NotFinite));
+        assert_eq!(s.rejected(), 3);
+        assert_eq!(s.received(), 0);
+        assert!(s.latest().is_none());
+    }
+
+    #[test]
+    fn trajectory_follows_type_mask_semantics() {
+        // Velocity only: position axes free, heading held.
+        let t = vel([1.0, 2.0, -0.5]).to_trajectory(0.3);
+        assert!(t.pos_ned.iter().all(|c| c.is_nan()));
+        assert_eq!(t.vel_ned, Vector3::new(1.0, 2.0, -0.5));
+        assert_eq!(t.yaw_rad, 0.3);
+        // Position + yaw: zero velocity feed-forward.
+        let sp = OffboardSetpoint {
+            pos_ned: Some(Vector3::new(1.0, 0.0, -2.0)),
+            yaw_rad: Some(1.0),
+            ..Default::default()
+        };
+        let t = sp.to_trajectory(0.0);
+        assert_eq!(t.vel_ned, Vector3::zeros());
+        assert_eq!(t.yaw_rad, 1.0);
+        // Acceleration only: no position or velocity loop.
+        let sp = OffboardSetpoint {
+            accel_ned: Some(Vector3::new(0.5, 0.0, 0.0)),
+            yaw_rate_rad_s: Some(0.2),
+            ..Default::default()
+        };
+        let t = sp.to_trajectory(0.0);
+        assert!(t.vel_ned.iter().all(|c| c.is_nan()));
+        assert_eq!(t.acc_ned.x, 0.5);
+        assert_eq!(t.yaw_rate_rad_s, 0.2);
+    }
+}

@@ -1,0 +1,137 @@
+//! PX4's offboard-loss failsafe.
+
+use super::*;
+
+/// Fly offboard at 1 m/s east, then stop the stream; returns the time it stopped.
+fn lose_offboard(f: &mut Flight) -> f64 {
+    f.airborne();
+    f.offboard(vel_sp([0.0, 1.0, 0.0]));
+    f.run(3.0);
+    f.stream = None;
+    f.t()
+}
+
+#[test]
+fn setpoint_loss_switches_to_hold_after_com_of_loss_t_and_keeps_altitude() {
+    let mut f = Flight::new();
+    let t_stop = lose_offboard(&mut f);
+    let last_sp = t_stop - 1.0 / f.stream_hz;
+    f.run_until(2.0, |f| f.t() >= last_sp + 0.99);
+    assert_eq!(f.status().mode, Px4Mode::Offboard, "not before COM_OF_LOSS_T");
+    assert_eq!(f.status().failsafe, None);
+    f.run_until(1.0, |f| f.status().mode == Px4Mode::AutoLoiter).expect("Hold");
+    assert!(f.t() - last_sp <= 1.01, "at COM_OF_LOSS_T: {}", f.t() - last_sp);
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Hold));
+    let alt0 = f.alt();
+    let mut worst: f64 = 0.0;
+    for _ in 0..10_000 {
+        f.step();
+        worst = worst.max((f.alt() - alt0).abs());
+    }
+    eprintln!(
+        "failsafe Hold: worst altitude deviation {worst:.4} m over 10 s, speed after {:.4} m/s",
+        f.state().vel_ned.norm()
+    );
+    assert!(worst < 0.1, "altitude kept: {worst}");
+    assert!(f.state().vel_ned.norm() < 0.05, "stopped");
+    // The failsafe stays until the user picks a mode.
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Hold));
+    assert_eq!(f.cmd(AutopilotCommand::SetMode(Px4Mode::AutoLoiter)), CommandOutcome::Accepted);
+    assert_eq!(f.status().failsafe, None);
+}
+
+#[test]
+fn loss_timeout_follows_the_parameter() {
+    let mut p = ParamTable::px4_defaults();
+    p.set("COM_OF_LOSS_T", ParamValue::F32(3.0)).unwrap();
+    let mut f = Flight::with_params(p);
+    lose_offboard(&mut f);
+    f.run(2.5);
+    assert_eq!(f.status().mode, Px4Mode::Offboard);
+    f.run(1.0);
+    assert_eq!(f.status().mode, Px4Mode::AutoLoiter);
+}
+
+#[test]
+fn com_obl_rc_act_land_lands_and_disarms() {
+    let mut p = ParamTable::px4_defaults();
+    p.set("COM_OBL_RC_ACT", ParamValue::I32(4)).unwrap();
+    let mut f = Flight::with_params(p);
+    lose_offboard(&mut f);
+    f.run(1.5);
+    assert_eq!(f.status().mode, Px4Mode::AutoLand);
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Land));
+    f.run_until(20.0, |f| !f.status().armed).expect("lands and disarms");
+    assert!(f.state().on_ground);
+}
+
+#[test]
+fn com_obl_rc_act_return_goes_home() {
+    let mut p = ParamTable::px4_defaults();
+    p.set("COM_OBL_RC_ACT", ParamValue::I32(3)).unwrap();
+    p.set("RTL_RETURN_ALT", ParamValue::F32(4.0)).unwrap();
+    let mut f = Flight::with_params(p);
+    lose_offboard(&mut f);
+    f.run(1.5);
+    assert_eq!(f.status().mode, Px4Mode::AutoRtl);
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Rtl));
+    f.run_until(60.0, |f| !f.status().armed).expect("returns, lands and disarms");
+    assert!(f.state().pos_ned.xy().norm() < 0.5);
+}
+
+#[test]
+fn offboard_can_resume_after_the_failsafe() {
+    let mut f = Flight::new();
+    lose_offboard(&mut f);
+    f.run(1.5);
+    assert_eq!(f.status().mode, Px4Mode::AutoLoiter);
+    // Stale stream: refused; fresh stream: accepted and failsafe cleared.
+    assert!(matches!(
+        f.cmd(AutopilotCommand::SetMode(Px4Mode::Offboard)),
+        CommandOutcome::TemporarilyRejected(_)
+    ));
+    f.offboard(vel_sp([1.0, 0.0, 0.0]));
+    assert_eq!(f.status().failsafe, None);
+    f.run(3.0);
+    assert!((f.state().vel_ned.x - 1.0).abs() < 0.05);
+}
+
+#[test]
+fn the_most_severe_failsafe_wins() {
+    let mut p = ParamTable::px4_defaults();
+    p.set("COM_LOW_BAT_ACT", ParamValue::I32(2)).unwrap();
+    let mut f = Flight::with_params(p);
+    f.ap.set_battery_remaining(0.10);
+    lose_offboard(&mut f);
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Warn), "low battery only warns");
+    assert_eq!(f.status().mode, Px4Mode::Offboard);
+    f.run(1.5);
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Hold), "offboard loss: Hold over Warn");
+    let z = f.alt();
+    f.ap.set_battery_remaining(0.06);
+    f.run(0.1);
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Land), "critical battery: Land over Hold");
+    assert_eq!(f.status().mode, Px4Mode::AutoLand);
+    f.run(1.0);
+    assert!(f.alt() < z - 0.3, "descending");
+    f.run_until(20.0, |f| !f.status().armed).expect("lands and disarms");
+    // A critical battery also blocks arming.
+    f.step();
+    assert_eq!(f.status().prearm_failure, Some(PrearmFailure::BatteryLow));
+    assert!(matches!(f.cmd(AutopilotCommand::Arm { force: false }), CommandOutcome::TemporarilyRejected(_)));
+}
+
+#[test]
+fn both_at_once_the_more_severe_applies() {
+    let mut p = ParamTable::px4_defaults();
+    p.set("COM_LOW_BAT_ACT", ParamValue::I32(3)).unwrap();
+    p.set("RTL_RETURN_ALT", ParamValue::F32(4.0)).unwrap();
+    let mut f = Flight::with_params(p);
+    lose_offboard(&mut f);
+    // Offboard loss (Hold) and a critical battery (Return) in the same step.
+    f.ap.set_battery_remaining(0.06);
+    f.run(1.5);
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Rtl));
+    assert_eq!(f.status().mode, Px4Mode::AutoRtl);
+    assert_eq!(f.status().mav_state(), 5);
+}

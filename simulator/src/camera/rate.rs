@@ -1,0 +1,126 @@
+//! How often to render: the fastest image motion in view, from the camera's and the gates'
+//! velocities (ESIM-style adaptive sampling).
+//!
+//! Between two render samples the DVS interpolates log intensity linearly, so an edge that
+//! jumps several pixels between samples fires all of them at the same interpolated times, a
+//! visible staircase in the event stream. Rendering so that nothing moves more than
+//! `max_px_per_step` (default 1 px) between samples keeps the stream gap-free. The speed is
+//! estimated from a coarse grid of background pixels (with their rendered depth) under the
+//! camera's own motion, and from points on each gate's ring under the relative motion.
+//! For the benchmark's gate at 2 m crossing at 4 m/s the ring moves fx·4/2 px/s: 486 px/s on
+//! the DAVIS346 preset (fx 243), 900 on VGA (fx 450), 1800 on HD (fx 900).
+
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use super::model::CameraModel;
+use super::render::Frame;
+use super::scene::Scene;
+
+/// Render scheduling.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RenderRateConfig {
+    /// Lowest render rate, Hz (default 200: a still scene needs few samples; motion raises
+    /// the rate until nothing moves more than `max_px_per_step`).
+    pub min_rate_hz: f64,
+    /// Highest render rate, Hz (default 10000).
+    pub max_rate_hz: f64,
+    /// Largest image motion allowed between samples, px (default 1.0).
+    pub max_px_per_step: f64,
+    /// Camera motion below which the cached background is reused, px (default 0.02).
+    pub bg_tolerance_px: f64,
+}
+
+impl Default for RenderRateConfig {
+    fn default() -> Self {
+        RenderRateConfig {
+            min_rate_hz: 200.0,
+            max_rate_hz: 10_000.0,
+            max_px_per_step: 1.0,
+            bg_tolerance_px: 0.02,
+        }
+    }
+}
+
+impl RenderRateConfig {
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.min_rate_hz.is_finite() && self.min_rate_hz > 0.0) {
+            return Err(format!("min_rate_hz must be > 0, got {}", self.min_rate_hz));
+        }
+        if !(self.max_rate_hz.is_finite() && self.max_rate_hz >= self.min_rate_hz && self.max_rate_hz <= 1e6)
+        {
+            return Err(format!("max_rate_hz must be in [min_rate_hz, 1e6], got {}", self.max_rate_hz));
+        }
+        if !(self.max_px_per_step.is_finite() && self.max_px_per_step > 0.0) {
+            return Err(format!("max_px_per_step must be > 0, got {}", self.max_px_per_step));
+        }
+        if !(self.bg_tolerance_px.is_finite() && self.bg_tolerance_px >= 0.0) {
+            return Err(format!("bg_tolerance_px must be ≥ 0, got {}", self.bg_tolerance_px));
+        }
+        Ok(())
+    }
+
+    /// Render interval for a peak image speed, µs (≥ 1).
+    pub fn interval_us(&self, speed_px_s: f64) -> u64 {
+        let dt = (self.max_px_per_step / speed_px_s.max(1e-9))
+            .clamp(1.0 / self.max_rate_hz, 1.0 / self.min_rate_hz);
+        ((dt * 1e6).floor() as u64).max(1)
+    }
+}
+
+/// Motion of the camera: pose, linear velocity (NED) and angular velocity (optical frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraMotion {
+    pub pos_ned: Vector3<f64>,
+    pub q_cam_to_ned: UnitQuaternion<f64>,
+    pub vel_ned: Vector3<f64>,
+    pub omega_cam: Vector3<f64>,
+}
+
+#[inline]
+fn image_speed(model: &CameraModel, p: &Vector3<f64>, p_dot: &Vector3<f64>) -> f64 {
+    if p.z <= 0.05 {
+        return 0.0;
+    }
+    let k = &model.intrinsics;
+    let z2 = p.z * p.z;
+    let du = k.fx * (p_dot.x * p.z - p.x * p_dot.z) / z2;
+    let dv = k.fy * (p_dot.y * p.z - p.y * p_dot.z) / z2;
+    du.hypot(dv)
+}
+
+/// Peak image speed over the background grid and the gates, px/s.
+pub fn peak_image_speed_px_s(model: &CameraModel, m: &CameraMotion, scene: &Scene, frame: &Frame) -> f64 {
+    let to_cam = m.q_cam_to_ned.inverse();
+    let v_cam = to_cam * m.vel_ned;
+    let mut peak: f64 = 0.0;
+    const GX: u32 = 9;
+    const GY: u32 = 7;
+    for gy in 0..GY {
+        for gx in 0..GX {
+            let x = (gx * (model.width - 1)) / (GX - 1);
+            let y = (gy * (model.height - 1)) / (GY - 1);
+            let z = (frame.depth(x, y) as f64).min(1e3);
+            let p = model.ray(x as f64 + 0.5, y as f64 + 0.5) * z;
+            let p_dot = -v_cam - m.omega_cam.cross(&p);
+            peak = peak.max(image_speed(model, &p, &p_dot));
+        }
+    }
+    for g in &scene.gates {
+        let t = &g.torus;
+        let c = to_cam * (t.center_ned - m.pos_ned);
+        let a = to_cam * t.axis_ned.into_inner();
+        let e1 =
+            a.cross(&Vector3::y()).try_normalize(1e-9).unwrap_or_else(|| a.cross(&Vector3::x()).normalize());
+        let e2 = a.cross(&e1);
+        let v_rel = to_cam * (g.vel_ned - m.vel_ned);
+        for s in 0..16 {
+            let phi = std::f64::consts::TAU * s as f64 / 16.0;
+            let p = c + (e1 * phi.cos() + e2 * phi.sin()) * (t.major_radius_m + t.minor_radius_m);
+            let p_dot = v_rel - m.omega_cam.cross(&p);
+            peak = peak.max(image_speed(model, &p, &p_dot));
+        }
+    }
+    peak
+}

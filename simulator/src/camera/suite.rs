@@ -1,0 +1,308 @@
+//! The vehicle's sensor head: DVS and depth camera stepped together along the simulation.
+//!
+//! [`SensorSuite::step`] is called once per physics step with the new time, vehicle state and
+//! world. Between the previous call and this one it renders as many DVS samples as the image
+//! motion needs ([`super::rate`]), interpolating the vehicle's pose (linear position, slerped
+//! attitude) and placing the gates exactly at each sample's time. It releases every event
+//! batch the samples so far complete (so a batch can come out up to one render interval
+//! after its end: at most 5 ms at the default 200 Hz floor, 1 ms or less while anything moves
+//! ≥ 1000 px/s) and, when due, a depth image. Pure: no clock, no I/O; the same seed, config
+//! and inputs give the same outputs.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use neuronav_protocol::depth::DepthImageHeader;
+use neuronav_protocol::monitor::BBoxPx;
+
+use super::batch::{EventBatcher, EventBatches};
+use super::config::SensorsConfig;
+use super::depth::DepthCamera;
+use super::dvs::{DvsEmulator, DvsStats};
+use super::model::CameraModel;
+use super::rate::{CameraMotion, RenderRateConfig, peak_image_speed_px_s};
+use super::render::{RenderStats, Renderer};
+use super::scene::Scene;
+use crate::vehicle::VehicleState;
+use crate::world::World;
+use crate::world::geometry::Torus;
+
+/// Why a sensor suite could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SensorError {
+    #[error("invalid sensors config: {0}")]
+    Config(String),
+}
+
+/// What one step produced. Cleared and refilled by [`SensorSuite::step`]; empty most steps.
+#[derive(Debug, Default)]
+pub struct SensorOutputs {
+    pub event_batches: EventBatches,
+    pub depth: Option<(DepthImageHeader, Vec<u16>)>,
+}
+
+/// Counters for health reporting and benchmarks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SuiteStats {
+    pub dvs_renders: u64,
+    pub depth_frames: u64,
+    pub batches: u64,
+    pub events: u64,
+    pub dvs: DvsStats,
+    pub render: RenderStats,
+}
+
+struct DvsHead {
+    renderer: Renderer,
+    emulator: DvsEmulator,
+    batcher: EventBatcher,
+    rate: RenderRateConfig,
+}
+
+/// DVS + depth camera.
+pub struct SensorSuite {
+    cfg: SensorsConfig,
+    dvs_model: CameraModel,
+    dvs: Option<DvsHead>,
+    depth: Option<DepthCamera>,
+    scene: Scene,
+    prev: Option<(u64, VehicleState)>,
+    t_render_us: u64,
+    depth_next_us: u64,
+    depth_spare: Vec<u16>,
+    stats: SuiteStats,
+}
+
+impl std::fmt::Debug for SensorSuite {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SensorSuite")
+            .field("cfg", &self.cfg)
+            .field("stats", &self.stats)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Seconds → whole µs.
+fn to_us(t_s: f64) -> u64 {
+    (t_s.max(0.0) * 1e6).round() as u64
+}
+
+impl SensorSuite {
+    pub fn new(cfg: &SensorsConfig, seed: u64) -> Result<Self, SensorError> {
+        cfg.validate().map_err(SensorError::Config)?;
+        let dvs_model = cfg.dvs.camera.model().map_err(SensorError::Config)?;
+        let dvs = cfg.dvs.enabled.then(|| DvsHead {
+            renderer: Renderer::new(dvs_model, cfg.dvs.render.bg_tolerance_px),
+            emulator: DvsEmulator::new(
+                cfg.dvs.model.resolve(),
+                dvs_model.width,
+                dvs_model.height,
+                seed ^ 0xD75,
+            ),
+            batcher: EventBatcher::new(
+                dvs_model.width as u16,
+                dvs_model.height as u16,
+                cfg.dvs.batch_span_us,
+                0,
+            ),
+            rate: cfg.dvs.render,
+        });
+        let depth = match cfg.depth.enabled {
+            true => Some(DepthCamera::new(&cfg.depth, seed ^ 0xDE97).map_err(SensorError::Config)?),
+            false => None,
+        };
+        Ok(SensorSuite {
+            cfg: cfg.clone(),
+            dvs_model,
+            dvs,
+            depth,
+            scene: Scene::default(),
+            prev: None,
+            t_render_us: 0,
+            depth_next_us: 0,
+            depth_spare: Vec::new(),
+            stats: SuiteStats::default(),
+        })
+    }
+
+    pub fn config(&self) -> &SensorsConfig {
+        &self.cfg
+    }
+
+    /// The event camera's geometry (also for projecting truth into DVS pixels).
+    pub fn dvs_model(&self) -> &CameraModel {
+        &self.dvs_model
+    }
+
+    pub fn depth_model(&self) -> Option<&CameraModel> {
+        self.depth.as_ref().map(|d| d.model())
+    }
+
+    pub fn stats(&self) -> SuiteStats {
+        let mut s = self.stats;
+        if let Some(h) = &self.dvs {
+            s.dvs = h.emulator.stats();
+            s.render = h.renderer.stats();
+        }
+        s
+    }
+
+    /// The last rendered DVS frame (log intensity and depth), if any.
+    pub fn dvs_frame(&self) -> Option<&super::render::Frame> {
+        self.dvs.as_ref().map(|h| h.renderer.frame())
+    }
+
+    /// Advances the sensors to `t_s` (non-decreasing between calls).
+    pub fn step(&mut self, t_s: f64, state: &VehicleState, world: &World, out: &mut SensorOutputs) {
+        if let Some(h) = &mut self.dvs {
+            h.batcher.recycle(&mut out.event_batches);
+        }
+        if let Some((_, v)) = out.depth.take() {
+            self.depth_spare = v;
+        }
+        let t_us = to_us(t_s);
+        let (t_prev_us, prev_state) = match self.prev {
+            Some((t, s)) if t_us > t => (t, s),
+            Some(_) => return, // time did not advance
+            None => {
+                self.start(t_us, state, world);
+                (t_us, *state)
+            }
+        };
+        if let Some(h) = &mut self.dvs {
+            // Render whenever the next sample time has been reached; samples need not fall on
+            // physics steps (a slow scene is sampled less often than the physics runs).
+            let frac = |t: u64| ((t as f64 - t_prev_us as f64) / (t_us - t_prev_us) as f64).clamp(0.0, 1.0);
+            loop {
+                let s_now = interpolate(&prev_state, state, frac(self.t_render_us));
+                let motion = camera_motion(&self.dvs_model, &s_now);
+                let speed = peak_image_speed_px_s(&self.dvs_model, &motion, &self.scene, h.renderer.frame());
+                let t_next = (self.t_render_us + h.rate.interval_us(speed)).max(t_prev_us);
+                if t_next > t_us {
+                    break;
+                }
+                let s_next = interpolate(&prev_state, state, frac(t_next));
+                self.scene.update_from_world(world, t_next as f64 * 1e-6);
+                let pose = self.dvs_model.pose_in_world(&s_next);
+                h.renderer.render(&pose, &self.scene);
+                let (frame, changed) = h.renderer.output();
+                h.emulator.process(t_next, frame, changed, h.batcher.pending_mut());
+                self.t_render_us = t_next;
+                self.stats.dvs_renders += 1;
+            }
+            // A batch is complete once the emulator has been sampled up to its end.
+            h.batcher.drain_complete(self.t_render_us, &mut out.event_batches);
+            self.stats.batches += out.event_batches.len() as u64;
+            self.stats.events += out.event_batches.iter().map(|b| b.1.len() as u64).sum::<u64>();
+        }
+        self.capture_depth_if_due(t_us, state, world, out);
+        self.prev = Some((t_us, *state));
+    }
+
+    fn start(&mut self, t_us: u64, state: &VehicleState, world: &World) {
+        self.scene.update_from_world(world, t_us as f64 * 1e-6);
+        self.t_render_us = t_us;
+        self.depth_next_us = t_us;
+        if let Some(h) = &mut self.dvs {
+            let pose = self.dvs_model.pose_in_world(state);
+            h.renderer.render(&pose, &self.scene);
+            let (frame, changed) = h.renderer.output();
+            h.emulator.process(t_us, frame, changed, h.batcher.pending_mut());
+            h.batcher = EventBatcher::new(
+                self.dvs_model.width as u16,
+                self.dvs_model.height as u16,
+                self.cfg.dvs.batch_span_us,
+                t_us,
+            );
+            self.stats.dvs_renders += 1;
+        }
+    }
+
+    fn capture_depth_if_due(
+        &mut self,
+        t_us: u64,
+        state: &VehicleState,
+        world: &World,
+        out: &mut SensorOutputs,
+    ) {
+        let Some(cam) = &mut self.depth else { return };
+        if t_us < self.depth_next_us {
+            return;
+        }
+        let period_us = (1e6 / self.cfg.depth.rate_hz).round().max(1.0) as u64;
+        while self.depth_next_us <= t_us {
+            self.depth_next_us += period_us;
+        }
+        self.scene.update_from_world(world, t_us as f64 * 1e-6);
+        let pose = cam.model().pose_in_world(state);
+        let mut buf = std::mem::take(&mut self.depth_spare);
+        let header = cam.capture(t_us, &pose, &self.scene, &mut buf);
+        out.depth = Some((header, buf));
+        self.stats.depth_frames += 1;
+    }
+}
+
+/// Vehicle state between `a` (frac 0) and `b` (frac 1): position and velocity linear,
+/// attitude slerped, rates linear.
+pub fn interpolate(a: &VehicleState, b: &VehicleState, frac: f64) -> VehicleState {
+    if frac >= 1.0 {
+        return *b;
+    }
+    let mut s = *b;
+    s.pos_ned = a.pos_ned.lerp(&b.pos_ned, frac);
+    s.vel_ned = a.vel_ned.lerp(&b.vel_ned, frac);
+    s.omega_frd = a.omega_frd.lerp(&b.omega_frd, frac);
+    s.att_frd_to_ned = a.att_frd_to_ned.try_slerp(&b.att_frd_to_ned, frac, 1e-9).unwrap_or(b.att_frd_to_ned);
+    s
+}
+
+fn camera_motion(model: &CameraModel, s: &VehicleState) -> CameraMotion {
+    let (pos_ned, q_cam_to_ned) = model.pose_in_world(s);
+    let omega_ned = s.att_frd_to_ned * s.omega_frd;
+    let lever_ned = s.att_frd_to_ned * model.offset_frd_m;
+    CameraMotion {
+        pos_ned,
+        q_cam_to_ned,
+        vel_ned: s.vel_ned + omega_ned.cross(&lever_ned),
+        omega_cam: model.cam_to_frd().inverse() * s.omega_frd,
+    }
+}
+
+/// The gate's bounding box in pixel coordinates of `model` seen from `pose`, projected from
+/// the ring's surface (180 steps around the ring × 16 around the tube, so the box is within
+/// a few hundredths of a pixel of the true silhouette's), clipped to the image; `None` when
+/// no part of the ring is in front of the camera and inside the image.
+pub fn gate_bbox_px(
+    model: &CameraModel,
+    pose: &(Vector3<f64>, UnitQuaternion<f64>),
+    torus: &Torus,
+) -> Option<BBoxPx> {
+    let to_cam = pose.1.inverse();
+    let c = to_cam * (torus.center_ned - pose.0);
+    let a = to_cam * torus.axis_ned.into_inner();
+    let e1 = a.cross(&Vector3::y()).try_normalize(1e-9).unwrap_or_else(|| a.cross(&Vector3::x()).normalize());
+    let e2 = a.cross(&e1);
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    const RING_STEPS: usize = 180;
+    const TUBE_STEPS: usize = 16;
+    for s in 0..RING_STEPS {
+        let phi = std::f64::consts::TAU * s as f64 / RING_STEPS as f64;
+        let radial = e1 * phi.cos() + e2 * phi.sin();
+        let centre = c + radial * torus.major_radius_m;
+        for k in 0..TUBE_STEPS {
+            let psi = std::f64::consts::TAU * k as f64 / TUBE_STEPS as f64;
+            // Polygon vertices pushed out so the polygon contains the tube's circle.
+            let r = torus.minor_radius_m / (std::f64::consts::PI / TUBE_STEPS as f64).cos();
+            let p = centre + (radial * psi.cos() + a * psi.sin()) * r;
+            if p.z <= 1e-3 {
+                continue;
+            }
+            let Some((u, v)) = model.project_cam(&p) else { continue };
+            x0 = x0.min(u);
+            x1 = x1.max(u);
+            y0 = y0.min(v);
+            y1 = y1.max(v);
+        }
+    }
+    let (w, h) = (model.width as f64, model.height as f64);
+    let (x0, y0, x1, y1) = (x0.max(0.0), y0.max(0.0), x1.min(w), y1.min(h));
+    (x0 < x1 && y0 < y1).then_some(BBoxPx { x_min: x0, y_min: y0, x_max: x1, y_max: y1 })
+}

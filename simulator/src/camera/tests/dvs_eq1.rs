@@ -1,0 +1,170 @@
+//! The DVS emulator against eq. (1): polarity, pixels, interpolated times, counts ∝ ΔL/C.
+
+use crate::camera::dvs::{DvsConfig, DvsEmulator, RawEvent};
+use crate::camera::render::{Changed, Frame};
+
+const W: u32 = 64;
+const H: u32 = 4;
+
+/// A vertical edge at `e` px (bright on the left) with exact pixel-area coverage.
+fn edge_frame(e: f64, log_dark: f64, log_bright: f64) -> Frame {
+    let (d, b) = (log_dark.exp(), log_bright.exp());
+    let mut log_i = Vec::with_capacity((W * H) as usize);
+    for _ in 0..H {
+        for x in 0..W {
+            let cov = (e - x as f64).clamp(0.0, 1.0);
+            log_i.push((d + (b - d) * cov).ln() as f32);
+        }
+    }
+    Frame::from_log(W, H, log_i)
+}
+
+/// Sweeps the edge from x = 8 at `v_px_s`, rendering every `step_us`, for `dur_us`.
+fn sweep(cfg: DvsConfig, contrast: f64, v_px_s: f64, step_us: u64, dur_us: u64) -> Vec<RawEvent> {
+    let mut dvs = DvsEmulator::new(cfg, W, H, 5);
+    let mut out = Vec::new();
+    let mut t = 0;
+    while t <= dur_us {
+        let e = 8.0 + v_px_s * t as f64 * 1e-6;
+        dvs.process(t, &edge_frame(e, -2.0, -2.0 + contrast), Changed::All, &mut out);
+        t += step_us;
+    }
+    out
+}
+
+#[test]
+fn moving_edge_gives_on_events_at_the_crossed_pixels_at_interpolated_times() {
+    let c = 0.2;
+    let contrast = 1.1; // floor(1.1 / 0.2) = 5 crossings per pixel
+    let v = 500.0; // px/s: half a pixel per 1 ms render step
+    let events = sweep(DvsConfig::clean(), contrast, v, 1000, 40_000);
+    assert!(events.iter().all(|e| e.on), "dark → bright is ON only");
+    let (d, b) = ((-2.0f64).exp(), (-2.0 + contrast).exp());
+    for x in 8..28u16 {
+        let mut ts: Vec<u64> = events.iter().filter(|e| e.x == x && e.y == 1).map(|e| e.t_us).collect();
+        ts.sort();
+        assert_eq!(ts.len(), 5, "pixel {x}: {ts:?}");
+        for (k, t) in ts.iter().enumerate() {
+            // Exact crossing of L_dark + (k+1)·C under the true (sub-pixel) edge motion.
+            let level = (-2.0 + (k as f64 + 1.0) * c).exp();
+            let cov = (level - d) / (b - d);
+            let t_true = ((x as f64 - 8.0 + cov) / v * 1e6) as i64;
+            assert!((*t as i64 - t_true).abs() <= 150, "pixel {x} event {k}: {t} vs {t_true} µs");
+        }
+    }
+    // Pixels the edge never reached stay silent.
+    assert!(events.iter().all(|e| (8..29).contains(&e.x)));
+}
+
+#[test]
+fn bright_to_dark_gives_off_events() {
+    let events = sweep(DvsConfig::clean(), -1.1, 500.0, 1000, 20_000);
+    assert!(!events.is_empty());
+    assert!(events.iter().all(|e| !e.on));
+}
+
+#[test]
+fn several_crossings_in_one_interval_are_spread_in_time() {
+    // A 2 ms render step with a big jump: all 5 events of a pixel in one interval, at
+    // distinct, increasing times.
+    let mut dvs = DvsEmulator::new(DvsConfig::clean(), W, H, 1);
+    let mut out = Vec::new();
+    dvs.process(0, &Frame::from_log(W, H, vec![-2.0; (W * H) as usize]), Changed::All, &mut out);
+    dvs.process(2000, &Frame::from_log(W, H, vec![-0.9; (W * H) as usize]), Changed::All, &mut out);
+    let px: Vec<u64> = out.iter().filter(|e| e.x == 3 && e.y == 2).map(|e| e.t_us).collect();
+    assert_eq!(px.len(), 5);
+    let want: Vec<u64> = (1..=5).map(|k| (k as f64 * 0.2 / 1.1 * 2000.0).round() as u64).collect();
+    for (g, w) in px.iter().zip(&want) {
+        assert!(g.abs_diff(*w) <= 1, "{px:?} vs {want:?}");
+    }
+}
+
+#[test]
+fn counts_scale_with_contrast_and_speed_as_eq1_predicts() {
+    let swept = |contrast: f64, v: f64, dur_us: u64| {
+        let ev = sweep(DvsConfig::clean(), contrast, v, 500, dur_us);
+        let crossed = (v * dur_us as f64 * 1e-6).floor() * H as f64;
+        (ev.len() as f64, crossed)
+    };
+    for contrast in [0.5, 1.1, 2.1] {
+        let (n, px) = swept(contrast, 500.0, 40_000);
+        let per_px = n / px;
+        let want = (contrast / 0.2f64).floor();
+        assert!((per_px - want).abs() / want < 0.05, "ΔL {contrast}: {per_px} events/px vs {want}");
+    }
+    // Twice the speed → twice the pixels per second → twice the event rate.
+    let (n1, _) = swept(1.1, 250.0, 80_000);
+    let (n2, _) = swept(1.1, 500.0, 80_000);
+    assert!((n2 / n1 - 2.0).abs() < 0.1, "{n1} → {n2}");
+    // Threshold mismatch: the mean stays ≈ ΔL / C.
+    let cfg = DvsConfig { threshold_sigma: 0.03, ..DvsConfig::clean() };
+    let ev = sweep(cfg, 2.0, 500.0, 500, 40_000);
+    let per_px = ev.len() as f64 / (20.0 * H as f64);
+    assert!((per_px / 10.0 - 1.0).abs() < 0.12, "with mismatch: {per_px} events/px, ΔL/C = 10");
+}
+
+#[test]
+fn static_input_clean_is_silent_realistic_is_noise_at_the_configured_rate() {
+    let frame = Frame::from_log(W, H, (0..W * H).map(|i| -2.0 + (i % 7) as f32 * 0.1).collect());
+    let mut clean = DvsEmulator::new(DvsConfig::clean(), W, H, 1);
+    let mut out = Vec::new();
+    for k in 0..=2000 {
+        clean.process(k * 500, &frame, Changed::All, &mut out);
+    }
+    assert!(out.is_empty(), "clean sensor, still scene: no events");
+    // Realistic, with rates high enough to count: leak 1 Hz, shot 4 Hz (dark) per pixel.
+    let cfg = DvsConfig { leak_rate_hz: 1.0, shot_noise_rate_hz: 4.0, ..DvsConfig::realistic() };
+    let mut dvs = DvsEmulator::new(cfg, W, H, 9);
+    out.clear();
+    let dur_s = 20.0;
+    for k in 0..=(dur_s as u64 * 1000) {
+        dvs.process(k * 1000, &frame, Changed::Some(&[]), &mut out);
+    }
+    let mean_bright: f64 = frame.log_i.iter().map(|l| (*l as f64).exp()).sum::<f64>() / (W * H) as f64;
+    let want = (W * H) as f64 * dur_s * (1.0 + 4.0 * (1.0 - 0.25 * mean_bright));
+    let got = out.len() as f64;
+    assert!((got / want - 1.0).abs() < 0.05, "noise events {got} vs {want}");
+    let on = out.iter().filter(|e| e.on).count() as f64;
+    let want_on = (W * H) as f64 * dur_s * (1.0 + 2.0 * (1.0 - 0.25 * mean_bright));
+    assert!((on / want_on - 1.0).abs() < 0.06, "leak is ON, shot is balanced: {on} vs {want_on}");
+    let mut per_px = std::collections::HashMap::new();
+    for w in out.windows(1) {
+        *per_px.entry((w[0].x, w[0].y)).or_insert(0) += 1;
+    }
+    assert!(per_px.len() as u32 > W * H * 9 / 10, "noise spread over the array");
+}
+
+#[test]
+fn refractory_period_limits_the_rate_of_a_pixel() {
+    let cfg = DvsConfig { refractory_us: 500, ..DvsConfig::clean() };
+    let mut dvs = DvsEmulator::new(cfg, W, H, 1);
+    let mut out = Vec::new();
+    // A ramp of 0.2 per 100 µs: 10 crossings per ms, at most 2 per ms get out.
+    for k in 0..=100u64 {
+        let l = -2.0 + 0.2 * k as f32 + 0.01;
+        dvs.process(k * 100, &Frame::from_log(W, H, vec![l; (W * H) as usize]), Changed::All, &mut out);
+    }
+    let px: Vec<u64> = out.iter().filter(|e| e.x == 0 && e.y == 0).map(|e| e.t_us).collect();
+    assert!(px.windows(2).all(|w| w[1] - w[0] >= 500), "{px:?}");
+    assert!((18..=21).contains(&px.len()), "{} events in 10 ms", px.len());
+    assert!(dvs.stats().refractory_suppressed > 0);
+}
+
+#[test]
+fn lowpass_delays_and_smooths_a_step() {
+    let cfg = DvsConfig { lowpass_cutoff_hz: 300.0, ..DvsConfig::clean() };
+    let mut lp = DvsEmulator::new(cfg, W, H, 1);
+    let mut out = Vec::new();
+    lp.process(0, &Frame::from_log(W, H, vec![-2.0; (W * H) as usize]), Changed::All, &mut out);
+    let bright = Frame::from_log(W, H, vec![-0.9; (W * H) as usize]);
+    // Only the first sample after the step marks pixels changed; the filter keeps them active.
+    lp.process(100, &bright, Changed::All, &mut out);
+    for k in 2..=100u64 {
+        lp.process(k * 100, &bright, Changed::Some(&[]), &mut out);
+    }
+    let px: Vec<u64> = out.iter().filter(|e| e.x == 5 && e.y == 1).map(|e| e.t_us).collect();
+    assert_eq!(px.len(), 5, "the whole step is reported eventually: {px:?}");
+    // τ = 1/(2π·300) = 0.53 ms: the first crossing (20 % of the step) at ≈ τ·ln(1/0.8) ≈ 0.12 ms,
+    // the last (100 %·(1 - 1/11)) at ≈ τ·ln(11) ≈ 1.3 ms.
+    assert!(px[0] <= 200 && (1000..=1700).contains(&px[4]), "{px:?}");
+}

@@ -1,0 +1,163 @@
+//! The sensor suite over a real world: determinism, protocol round trips, depth noise.
+
+use nalgebra::Vector3;
+use neuronav_protocol::depth::{DEPTH_INVALID, DepthImageView, encode_depth_image};
+use neuronav_protocol::events::{EventBatchView, encode_event_batch};
+
+use super::hovering;
+use crate::camera::config::{DvsPreset, SensorsConfig};
+use crate::camera::suite::{SensorOutputs, SensorSuite, gate_bbox_px};
+use crate::world::{GateConfig, WallConfig, World, WorldConfig};
+
+fn world(speed_m_s: f64, depth_m: f64) -> World {
+    World::new(&WorldConfig {
+        gates: vec![GateConfig { speed_m_s, ..GateConfig::at_depth(depth_m) }],
+        room: None,
+        walls: vec![],
+        texture_seed: 4,
+    })
+    .unwrap()
+}
+
+/// Runs `n` physics steps of 1 ms with a hovering vehicle; returns every batch and depth image.
+fn run(
+    cfg: &SensorsConfig,
+    seed: u64,
+    w: &mut World,
+    n: u32,
+) -> (Vec<(neuronav_protocol::events::EventBatchHeader, Vec<neuronav_protocol::events::Event>)>, usize) {
+    let st = hovering(Vector3::new(0.0, 0.0, -1.5));
+    let mut suite = SensorSuite::new(cfg, seed).unwrap();
+    let mut out = SensorOutputs::default();
+    let mut all = Vec::new();
+    let mut depth_frames = 0;
+    for k in 0..=n {
+        let t = k as f64 * 1e-3;
+        w.advance_to(t);
+        suite.step(t, &st, w, &mut out);
+        all.extend(out.event_batches.iter().cloned());
+        depth_frames += out.depth.is_some() as usize;
+    }
+    (all, depth_frames)
+}
+
+#[test]
+fn still_camera_still_world_clean_gives_no_events_and_batches_tile_time() {
+    let mut cfg = SensorsConfig::default();
+    cfg.dvs.model.preset = DvsPreset::Clean;
+    let (batches, depth) = run(&cfg, 1, &mut world(0.0, 3.0), 200);
+    assert_eq!(batches.len(), 200);
+    assert!(batches.iter().all(|b| b.1.is_empty()));
+    for (k, (h, _)) in batches.iter().enumerate() {
+        assert_eq!((h.seq, h.t_start_us, h.span_us), (k as u32, k as u64 * 1000, 1000));
+    }
+    assert_eq!(depth, 7, "30 Hz over 0.2 s: frames at 0, 33, 67, 100, 133, 167, 200 ms");
+}
+
+#[test]
+fn moving_gate_events_lie_on_the_ring_decode_and_are_deterministic() {
+    let mut cfg = SensorsConfig::default();
+    cfg.dvs.model.preset = DvsPreset::Clean;
+    let mut w = world(4.0, 2.0);
+    let (batches, _) = run(&cfg, 7, &mut w, 100);
+    let total: usize = batches.iter().map(|b| b.1.len()).sum();
+    assert!(total > 1000, "a gate at 2 m moving 4 m/s makes many events: {total}");
+    let cam = cfg.dvs.camera.model().unwrap();
+    let pose = cam.pose_in_world(&hovering(Vector3::new(0.0, 0.0, -1.5)));
+    let mut w2 = world(4.0, 2.0);
+    let mut buf = Vec::new();
+    for (h, ev) in &batches {
+        // Every event lies within (a pixel of) the ring's box at the batch's time.
+        let mut lo: Option<neuronav_protocol::monitor::BBoxPx> = None;
+        for t in [h.t_start_us, h.t_start_us + h.span_us as u64] {
+            w2.advance_to(t as f64 * 1e-6);
+            let b = gate_bbox_px(&cam, &pose, &w2.gates()[0].torus()).unwrap();
+            lo = Some(match lo {
+                None => b,
+                Some(a) => neuronav_protocol::monitor::BBoxPx {
+                    x_min: b.x_min.min(a.x_min),
+                    y_min: b.y_min.min(a.y_min),
+                    x_max: b.x_max.max(a.x_max),
+                    y_max: b.y_max.max(a.y_max),
+                },
+            });
+        }
+        let b = lo.unwrap();
+        for e in ev {
+            let (x, y) = (e.x as f64 + 0.5, e.y as f64 + 0.5);
+            assert!(
+                x >= b.x_min - 1.0 && x <= b.x_max + 1.0 && y >= b.y_min - 1.0 && y <= b.y_max + 1.0,
+                "{e:?} outside {b:?}"
+            );
+        }
+        encode_event_batch(h, ev, &mut buf).unwrap();
+        let view = EventBatchView::parse(&buf).unwrap();
+        assert_eq!(view.header(), h);
+        assert!(view.iter().eq(ev.iter().copied()));
+    }
+    // Both polarities: the leading edge brightens (bright ring over dimmer floor/sky), the
+    // trailing edge darkens.
+    let on = batches
+        .iter()
+        .flat_map(|b| &b.1)
+        .filter(|e| e.polarity == neuronav_protocol::events::Polarity::On)
+        .count();
+    assert!(on > total / 5 && on < total * 4 / 5, "{on} ON of {total}");
+    // Same seed → same stream; realistic noise with another seed → a different one.
+    let (again, _) = run(&cfg, 7, &mut world(4.0, 2.0), 100);
+    assert_eq!(batches, again);
+    let real = SensorsConfig::default();
+    let (a, _) = run(&real, 1, &mut world(4.0, 2.0), 50);
+    let (b, _) = run(&real, 1, &mut world(4.0, 2.0), 50);
+    let (c, _) = run(&real, 2, &mut world(4.0, 2.0), 50);
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+}
+
+#[test]
+fn depth_camera_reads_a_wall_within_the_noise_model_and_decodes() {
+    let mut w = World::new(&WorldConfig {
+        gates: vec![],
+        room: None,
+        walls: vec![WallConfig {
+            min_ned: [4.0, -30.0, -20.0],
+            max_ned: [4.5, 30.0, 0.0],
+            texture_seed: Some(1),
+        }],
+        texture_seed: 4,
+    })
+    .unwrap();
+    let mut cfg = SensorsConfig::default();
+    cfg.dvs.enabled = false;
+    cfg.depth.dropout_prob = 0.02;
+    let st = hovering(Vector3::new(0.0, 0.0, -1.5));
+    let mut suite = SensorSuite::new(&cfg, 3).unwrap();
+    let mut out = SensorOutputs::default();
+    w.advance_to(0.0);
+    suite.step(0.0, &st, &w, &mut out);
+    let (h, img) = out.depth.take().unwrap();
+    let (wd, ht) = (h.width as usize, h.height as usize);
+    // Upper half of the image: only the wall (the floor shows below the horizon).
+    let wall: Vec<u16> = img[..wd * ht / 2].to_vec();
+    let valid: Vec<f64> = wall.iter().filter(|&&d| d != DEPTH_INVALID).map(|&d| d as f64 / 1000.0).collect();
+    let drop_frac = 1.0 - valid.len() as f64 / wall.len() as f64;
+    assert!((drop_frac - 0.02).abs() < 0.006, "dropout {drop_frac}");
+    let mean = valid.iter().sum::<f64>() / valid.len() as f64;
+    let sd = (valid.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / valid.len() as f64).sqrt();
+    let sigma = 0.0025 * 16.0;
+    assert!((mean - 4.0).abs() < 0.003, "mean {mean}");
+    assert!((sd / sigma - 1.0).abs() < 0.05, "sd {sd} vs σ = k·z² = {sigma}");
+    // Round trip through the protocol, pose and intrinsics included.
+    let mut buf = Vec::new();
+    encode_depth_image(&h, &img, &mut buf).unwrap();
+    let view = DepthImageView::parse(&buf).unwrap();
+    assert_eq!(view.header(), &h);
+    assert_eq!(h.pose.pos_ned_m, [0.0, 0.0, -1.5]);
+    assert_eq!(view.get(5, 7), Some(img[7 * wd + 5]));
+    // Beyond the range: all invalid.
+    cfg.depth.range_max_m = 3.5;
+    let mut suite = SensorSuite::new(&cfg, 3).unwrap();
+    suite.step(0.0, &st, &w, &mut out);
+    let (_, img) = out.depth.take().unwrap();
+    assert!(img[..wd * ht / 2].iter().all(|&d| d == DEPTH_INVALID));
+}

@@ -1,0 +1,280 @@
+//! Turns decoded incoming messages into autopilot calls and replies, PX4 style.
+//!
+//! [`Handler::handle`] takes one [`Decoded`] item, applies it to anything implementing
+//! [`AutopilotPort`] (the simulator, in practice) and the link's [`StreamSchedule`], and
+//! pushes the replies (COMMAND_ACK, PARAM_VALUE, requested messages) into a buffer the
+//! link sends. Everything it does not act on is counted in [`HandlerCounters`]. No sockets.
+
+use mavlink::dialects::common::{COMMAND_ACK_DATA, MavCmd, MavMessage, MavResult};
+use mavlink::{MavHeader, Message};
+use tracing::debug;
+
+use super::codec::Decoded;
+use super::inbound::{
+    CommandPlan, CommandRequest, mav_result, mode_from_set_mode, plan_command, setpoint_from_local_ned,
+};
+use super::params::{decode_set_value, param_name, param_value, param_value_at, param_value_named};
+use super::streams::{Stream, StreamSchedule};
+use crate::autopilot::{
+    AutopilotCommand, CommandOutcome, OffboardSetpoint, ParamError, ParamTable, ParamValue,
+};
+
+/// What the endpoint needs from the autopilot side.
+pub trait AutopilotPort {
+    fn command(&mut self, cmd: AutopilotCommand) -> CommandOutcome;
+    fn set_offboard_setpoint(&mut self, sp: OffboardSetpoint);
+    fn params(&self) -> &ParamTable;
+    fn set_param(&mut self, name: &str, value: ParamValue) -> Result<ParamValue, ParamError>;
+}
+
+/// A reply to send on the link the request came from.
+// Kept inline (no Box) so that replies go through a reused buffer without allocating.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq)]
+pub enum Reply {
+    Message(MavMessage),
+    /// The current value of a stream (built from the latest snapshot by the link).
+    Stream(Stream),
+    AutopilotVersion,
+    /// COMMAND_ACK for a command id outside the dialect.
+    RawAck {
+        command: u16,
+        result: MavResult,
+        target_system: u8,
+        target_component: u8,
+    },
+}
+
+/// Counts of what incoming traffic did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct HandlerCounters {
+    pub commands: u64,
+    pub commands_accepted: u64,
+    /// Commands answered `MAV_RESULT_UNSUPPORTED` (including ids outside the dialect).
+    pub commands_unsupported: u64,
+    /// Commands answered denied, temporarily rejected or failed.
+    pub commands_refused: u64,
+    pub set_mode_messages: u64,
+    pub setpoints_accepted: u64,
+    /// SET_POSITION_TARGET_LOCAL_NED refused for frame, type_mask or non-finite values.
+    pub setpoints_rejected: u64,
+    pub param_requests: u64,
+    pub param_sets: u64,
+    /// Parameter reads/sets naming a parameter that does not exist, or a bad value.
+    pub param_errors: u64,
+    /// Messages addressed to another system or component.
+    pub foreign_target: u64,
+    /// Heartbeats from peers (ground stations, companions).
+    pub peer_heartbeats: u64,
+    /// Valid messages the autopilot has no use for.
+    pub ignored: u64,
+}
+
+/// Per-endpoint message handler.
+#[derive(Debug, Clone)]
+pub struct Handler {
+    system_id: u8,
+    component_id: u8,
+    home_alt_amsl_m: f64,
+    pub counters: HandlerCounters,
+}
+
+impl Handler {
+    pub fn new(system_id: u8, component_id: u8, home_alt_amsl_m: f64) -> Self {
+        Self { system_id, component_id, home_alt_amsl_m, counters: HandlerCounters::default() }
+    }
+
+    /// Whether a target (system, component) pair addresses this autopilot (0 = broadcast).
+    fn for_us(&self, target_system: Option<u8>, target_component: Option<u8>) -> bool {
+        let sys_ok = target_system.is_none_or(|t| t == 0 || t == self.system_id);
+        let comp_ok = target_component.is_none_or(|t| t == 0 || t == self.component_id);
+        sys_ok && comp_ok
+    }
+
+    /// Handles one decoded item at simulated time `now_us`.
+    pub fn handle(
+        &mut self,
+        item: Decoded,
+        port: &mut impl AutopilotPort,
+        schedule: &mut StreamSchedule,
+        now_us: u64,
+        out: &mut Vec<Reply>,
+    ) {
+        match item {
+            Decoded::UnknownCommand { header, command, target_system, target_component } => {
+                if !self.for_us(Some(target_system), Some(target_component)) {
+                    self.counters.foreign_target += 1;
+                    return;
+                }
+                self.counters.commands += 1;
+                self.counters.commands_unsupported += 1;
+                debug!(command, "unknown command id: unsupported");
+                out.push(Reply::RawAck {
+                    command,
+                    result: MavResult::MAV_RESULT_UNSUPPORTED,
+                    target_system: header.system_id as u8,
+                    target_component: header.component_id,
+                });
+            }
+            Decoded::Message { header, msg, .. } => {
+                if header.system_id == u32::from(self.system_id) && header.component_id == self.component_id {
+                    // Our own traffic looped back (e.g. a broadcast address).
+                    self.counters.ignored += 1;
+                    return;
+                }
+                if !self.for_us(msg.target_system_id(), msg.target_component_id()) {
+                    self.counters.foreign_target += 1;
+                    return;
+                }
+                self.handle_message(header, msg, port, schedule, now_us, out);
+            }
+        }
+    }
+
+    // SET_MODE is deprecated in favour of DO_SET_MODE but pymavlink and MAVProxy still send it.
+    #[allow(deprecated)]
+    fn handle_message(
+        &mut self,
+        header: MavHeader,
+        msg: MavMessage,
+        port: &mut impl AutopilotPort,
+        schedule: &mut StreamSchedule,
+        now_us: u64,
+        out: &mut Vec<Reply>,
+    ) {
+        match msg {
+            MavMessage::HEARTBEAT(_) => self.counters.peer_heartbeats += 1,
+            MavMessage::COMMAND_LONG(c) => {
+                let req = CommandRequest::from_long(&c);
+                self.command(header, &req, port, schedule, now_us, out);
+            }
+            MavMessage::COMMAND_INT(c) => {
+                let req = CommandRequest::from_int(&c);
+                self.command(header, &req, port, schedule, now_us, out);
+            }
+            MavMessage::SET_MODE(m) => {
+                self.counters.set_mode_messages += 1;
+                let outcome = match mode_from_set_mode(m.base_mode.bits(), m.custom_mode) {
+                    Some(mode) => port.command(AutopilotCommand::SetMode(mode)),
+                    None => CommandOutcome::Denied(format!("unknown custom mode {}", m.custom_mode)),
+                };
+                debug!(custom_mode = m.custom_mode, ?outcome, "SET_MODE");
+                out.push(ack(header, MavCmd::MAV_CMD_DO_SET_MODE, mav_result(&outcome)));
+            }
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => match setpoint_from_local_ned(&sp) {
+                Ok(setpoint) => {
+                    self.counters.setpoints_accepted += 1;
+                    port.set_offboard_setpoint(setpoint);
+                }
+                Err(reason) => {
+                    self.counters.setpoints_rejected += 1;
+                    debug!(?reason, "setpoint rejected");
+                }
+            },
+            MavMessage::PARAM_REQUEST_LIST(_) => {
+                self.counters.param_requests += 1;
+                let table = port.params();
+                out.extend((0..table.len()).filter_map(|i| param_value_at(table, i)).map(Reply::Message));
+            }
+            MavMessage::PARAM_REQUEST_READ(r) => {
+                self.counters.param_requests += 1;
+                let table = port.params();
+                let reply = if r.param_index >= 0 {
+                    param_value_at(table, r.param_index as usize)
+                } else {
+                    param_name(&r.param_id).and_then(|n| param_value_named(table, &n))
+                };
+                match reply {
+                    Some(m) => out.push(Reply::Message(m)),
+                    None => self.counters.param_errors += 1,
+                }
+            }
+            MavMessage::PARAM_SET(s) => {
+                self.counters.param_sets += 1;
+                let Some(name) = param_name(&s.param_id) else {
+                    self.counters.param_errors += 1;
+                    return;
+                };
+                let Some(current) = port.params().get(&name) else {
+                    self.counters.param_errors += 1;
+                    debug!(%name, "PARAM_SET for unknown parameter");
+                    return;
+                };
+                let value = match decode_set_value(current, s.param_value) {
+                    Some(v) => match port.set_param(&name, v) {
+                        Ok(v) => v,
+                        Err(e) => {
+                            self.counters.param_errors += 1;
+                            debug!(%name, error = %e, "PARAM_SET refused");
+                            current
+                        }
+                    },
+                    None => {
+                        self.counters.param_errors += 1;
+                        current
+                    }
+                };
+                // PX4 answers every PARAM_SET with the value now in force.
+                let table = port.params();
+                if let Some(index) = table.index_of(&name) {
+                    out.push(Reply::Message(param_value(&name, value, index, table.len())));
+                }
+            }
+            _ => self.counters.ignored += 1,
+        }
+    }
+
+    fn command(
+        &mut self,
+        header: MavHeader,
+        req: &CommandRequest,
+        port: &mut impl AutopilotPort,
+        schedule: &mut StreamSchedule,
+        now_us: u64,
+        out: &mut Vec<Reply>,
+    ) {
+        self.counters.commands += 1;
+        let (result, follow_up) = match plan_command(req, self.home_alt_amsl_m) {
+            CommandPlan::Autopilot(cmd) => {
+                let outcome = port.command(cmd);
+                debug!(?cmd, ?outcome, "command");
+                (mav_result(&outcome), None)
+            }
+            CommandPlan::RequestMessage { message_id } => match message_id {
+                148 => (MavResult::MAV_RESULT_ACCEPTED, Some(Reply::AutopilotVersion)),
+                id => match Stream::from_message_id(id) {
+                    Some(s) => (MavResult::MAV_RESULT_ACCEPTED, Some(Reply::Stream(s))),
+                    None => (MavResult::MAV_RESULT_UNSUPPORTED, None),
+                },
+            },
+            CommandPlan::SetMessageInterval { message_id, interval_us } => {
+                if schedule.set_interval(message_id, interval_us, now_us) {
+                    (MavResult::MAV_RESULT_ACCEPTED, None)
+                } else {
+                    (MavResult::MAV_RESULT_UNSUPPORTED, None)
+                }
+            }
+            CommandPlan::SendCapabilities => (MavResult::MAV_RESULT_ACCEPTED, Some(Reply::AutopilotVersion)),
+            CommandPlan::Refuse(r) => (r, None),
+        };
+        match result {
+            MavResult::MAV_RESULT_ACCEPTED => self.counters.commands_accepted += 1,
+            MavResult::MAV_RESULT_UNSUPPORTED => self.counters.commands_unsupported += 1,
+            _ => self.counters.commands_refused += 1,
+        }
+        out.push(ack(header, req.command, result));
+        out.extend(follow_up);
+    }
+}
+
+/// COMMAND_ACK addressed to the sender of `header`.
+pub fn ack(header: MavHeader, command: MavCmd, result: MavResult) -> Reply {
+    Reply::Message(MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+        command,
+        result,
+        progress: 0,
+        result_param2: 0,
+        target_system: header.system_id as u8,
+        target_component: header.component_id,
+    }))
+}

@@ -1,0 +1,209 @@
+//! What an incoming command or setpoint means to the autopilot: pure mappings from
+//! `common` messages to [`AutopilotCommand`]s, [`OffboardSetpoint`]s and MAVLink results.
+//!
+//! The rules are PX4's as MAVSDK, pymavlink and MAVProxy exercise them: unused command
+//! params arrive as NaN (MAVSDK) or 0 (pymavlink); `DO_SET_MODE` carries base, main and sub
+//! mode unpacked; `SET_POSITION_TARGET_LOCAL_NED` is accepted in `MAV_FRAME_LOCAL_NED` with
+//! whole position/velocity/acceleration groups selected by its `type_mask`.
+
+use mavlink::dialects::common::{
+    COMMAND_INT_DATA, COMMAND_LONG_DATA, MavCmd, MavResult, SET_POSITION_TARGET_LOCAL_NED_DATA,
+};
+use nalgebra::Vector3;
+use neuronav_protocol::px4::{BASE_MODE_CUSTOM_MODE_ENABLED, MAV_FRAME_LOCAL_NED, Px4Mode, type_mask};
+
+use crate::autopilot::{AutopilotCommand, CommandOutcome, OffboardSetpoint};
+
+/// `MAV_CMD_COMPONENT_ARM_DISARM` param 2 value that forces arming/disarming.
+pub const FORCE_ARM_MAGIC: f32 = 21196.0;
+
+/// A command from `COMMAND_LONG` or `COMMAND_INT`, params normalised to seven floats.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandRequest {
+    pub command: MavCmd,
+    pub params: [f32; 7],
+    pub target_system: u8,
+    pub target_component: u8,
+}
+
+impl CommandRequest {
+    pub fn from_long(c: &COMMAND_LONG_DATA) -> Self {
+        Self {
+            command: c.command,
+            params: [c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7],
+            target_system: c.target_system,
+            target_component: c.target_component,
+        }
+    }
+
+    /// `COMMAND_INT` carries x/y as scaled integers; they become floats (only used for
+    /// commands whose x/y the simulator ignores).
+    pub fn from_int(c: &COMMAND_INT_DATA) -> Self {
+        Self {
+            command: c.command,
+            params: [c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z],
+            target_system: c.target_system,
+            target_component: c.target_component,
+        }
+    }
+}
+
+/// What the endpoint does with a command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum CommandPlan {
+    /// Hand it to the autopilot; its outcome becomes the ACK.
+    Autopilot(AutopilotCommand),
+    /// `MAV_CMD_REQUEST_MESSAGE` (or the legacy `GET_HOME_POSITION`): send message `id`.
+    RequestMessage { message_id: u32 },
+    /// `MAV_CMD_SET_MESSAGE_INTERVAL`.
+    SetMessageInterval { message_id: u32, interval_us: f32 },
+    /// `MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES`: answer with AUTOPILOT_VERSION.
+    SendCapabilities,
+    /// Refuse with this outcome without involving the autopilot.
+    Refuse(MavResult),
+}
+
+/// Maps a command to what should be done with it. `home_alt_amsl_m` turns the AMSL
+/// altitude of `NAV_TAKEOFF` param 7 into a height above home.
+// GET_HOME_POSITION and REQUEST_AUTOPILOT_CAPABILITIES are deprecated but still sent by
+// MAVSDK and ground stations.
+#[allow(deprecated)]
+pub fn plan_command(req: &CommandRequest, home_alt_amsl_m: f64) -> CommandPlan {
+    let p = &req.params;
+    match req.command {
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
+            let force = p[1] == FORCE_ARM_MAGIC;
+            if p[0] == 1.0 {
+                CommandPlan::Autopilot(AutopilotCommand::Arm { force })
+            } else if p[0] == 0.0 {
+                CommandPlan::Autopilot(AutopilotCommand::Disarm { force })
+            } else {
+                CommandPlan::Refuse(MavResult::MAV_RESULT_DENIED)
+            }
+        }
+        MavCmd::MAV_CMD_NAV_TAKEOFF => {
+            // Param 7 is AMSL; NaN (MAVSDK) or a value at or below home (pymavlink's 0) means
+            // "use MIS_TAKEOFF_ALT".
+            let above_home = f64::from(p[6]) - home_alt_amsl_m;
+            let altitude_m = (p[6].is_finite() && above_home > 0.0).then_some(above_home);
+            CommandPlan::Autopilot(AutopilotCommand::Takeoff { altitude_m })
+        }
+        MavCmd::MAV_CMD_NAV_LAND => CommandPlan::Autopilot(AutopilotCommand::Land),
+        MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => CommandPlan::Autopilot(AutopilotCommand::ReturnToLaunch),
+        MavCmd::MAV_CMD_DO_SET_MODE => match mode_from_do_set_mode(p[0], p[1], p[2]) {
+            Some(mode) => CommandPlan::Autopilot(AutopilotCommand::SetMode(mode)),
+            None => CommandPlan::Refuse(MavResult::MAV_RESULT_DENIED),
+        },
+        MavCmd::MAV_CMD_REQUEST_MESSAGE => match as_message_id(p[0]) {
+            Some(message_id) => CommandPlan::RequestMessage { message_id },
+            None => CommandPlan::Refuse(MavResult::MAV_RESULT_DENIED),
+        },
+        MavCmd::MAV_CMD_GET_HOME_POSITION => CommandPlan::RequestMessage { message_id: 242 },
+        MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => match as_message_id(p[0]) {
+            Some(message_id) => CommandPlan::SetMessageInterval { message_id, interval_us: p[1] },
+            None => CommandPlan::Refuse(MavResult::MAV_RESULT_DENIED),
+        },
+        MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => CommandPlan::SendCapabilities,
+        _ => CommandPlan::Refuse(MavResult::MAV_RESULT_UNSUPPORTED),
+    }
+}
+
+fn as_message_id(p: f32) -> Option<u32> {
+    ((0.0..=16_777_215.0).contains(&p) && p.fract() == 0.0).then_some(p as u32)
+}
+
+/// `DO_SET_MODE`: base mode must enable custom modes; main and sub are PX4's numbers.
+pub fn mode_from_do_set_mode(base: f32, main: f32, sub: f32) -> Option<Px4Mode> {
+    let byte = |v: f32| (v.is_finite() && (0.0..=255.0).contains(&v)).then_some(v as u8);
+    let base = byte(base)?;
+    if base & BASE_MODE_CUSTOM_MODE_ENABLED == 0 {
+        return None;
+    }
+    // NaN sub mode (MAVSDK leaves unused params NaN) is "no sub mode".
+    let sub = if sub.is_nan() { 0 } else { byte(sub)? };
+    Px4Mode::from_main_sub(byte(main)?, sub).ok()
+}
+
+/// The `SET_MODE` message: base mode with the custom flag, PX4-packed custom mode.
+pub fn mode_from_set_mode(base_mode: u8, custom_mode: u32) -> Option<Px4Mode> {
+    if base_mode & BASE_MODE_CUSTOM_MODE_ENABLED == 0 {
+        return None;
+    }
+    Px4Mode::from_custom_mode(custom_mode).ok()
+}
+
+/// `MAV_RESULT` for an autopilot outcome.
+pub fn mav_result(outcome: &CommandOutcome) -> MavResult {
+    match outcome {
+        CommandOutcome::Accepted => MavResult::MAV_RESULT_ACCEPTED,
+        CommandOutcome::TemporarilyRejected(_) => MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+        CommandOutcome::Denied(_) => MavResult::MAV_RESULT_DENIED,
+        CommandOutcome::Unsupported => MavResult::MAV_RESULT_UNSUPPORTED,
+        CommandOutcome::Failed(_) => MavResult::MAV_RESULT_FAILED,
+    }
+}
+
+/// Why a `SET_POSITION_TARGET_LOCAL_NED` was not turned into a setpoint.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SetpointReject {
+    /// Only `MAV_FRAME_LOCAL_NED` is supported.
+    Frame(u8),
+    /// The mask selects part of a position/velocity/acceleration group, force, or nothing.
+    Mask(u16),
+    /// A selected field is NaN or infinite.
+    NotFinite,
+}
+
+/// Converts a `SET_POSITION_TARGET_LOCAL_NED` into an [`OffboardSetpoint`].
+///
+/// Each of position, velocity and acceleration is used only as a whole (all three axis
+/// bits clear); a group with some axes ignored, `FORCE_SET`, or a mask that selects nothing
+/// to track is refused, as is any selected field that is not finite.
+pub fn setpoint_from_local_ned(
+    m: &SET_POSITION_TARGET_LOCAL_NED_DATA,
+) -> Result<OffboardSetpoint, SetpointReject> {
+    let frame = m.coordinate_frame as u8;
+    if frame != MAV_FRAME_LOCAL_NED {
+        return Err(SetpointReject::Frame(frame));
+    }
+    let mask = m.type_mask.bits();
+    let group = |bits: u16, v: [f32; 3]| -> Result<Option<Vector3<f64>>, SetpointReject> {
+        match mask & bits {
+            0 => {
+                if v.iter().all(|c| c.is_finite()) {
+                    Ok(Some(Vector3::new(v[0].into(), v[1].into(), v[2].into())))
+                } else {
+                    Err(SetpointReject::NotFinite)
+                }
+            }
+            b if b == bits => Ok(None),
+            _ => Err(SetpointReject::Mask(mask)),
+        }
+    };
+    if mask & type_mask::FORCE_SET != 0 {
+        return Err(SetpointReject::Mask(mask));
+    }
+    let pos_ned = group(type_mask::POSITION_IGNORE, [m.x, m.y, m.z])?;
+    let vel_ned = group(type_mask::VELOCITY_IGNORE, [m.vx, m.vy, m.vz])?;
+    let accel_ned = group(type_mask::ACCELERATION_IGNORE, [m.afx, m.afy, m.afz])?;
+    if pos_ned.is_none() && vel_ned.is_none() && accel_ned.is_none() {
+        return Err(SetpointReject::Mask(mask));
+    }
+    let scalar = |bit: u16, v: f32| -> Result<Option<f64>, SetpointReject> {
+        // NaN yaw or yaw rate means "not set" to PX4.
+        if mask & bit != 0 || v.is_nan() {
+            Ok(None)
+        } else if v.is_finite() {
+            Ok(Some(v.into()))
+        } else {
+            Err(SetpointReject::NotFinite)
+        }
+    };
+    Ok(OffboardSetpoint {
+        pos_ned,
+        vel_ned,
+        accel_ned,
+        yaw_rad: scalar(type_mask::YAW_IGNORE, m.yaw)?,
+        yaw_rate_rad_s: scalar(type_mask::YAW_RATE_IGNORE, m.yaw_rate)?,
+    })
+}

@@ -1,0 +1,235 @@
+//! One MAVLink link over UDP: a socket bound to a fixed local port, PX4 SITL style.
+//!
+//! The autopilot *sends first*, to the configured remote address, and from then on answers
+//! whoever last talked to it (as PX4's UDP links do). Reading is non-blocking and drains
+//! the socket's queue (the kernel buffer is the bound); every datagram is decoded by
+//! [`codec::decode_datagram`] and handed to the [`Handler`]. Outgoing messages are encoded
+//! as MAVLink 2 from the autopilot's system/component, with this link's sequence numbers.
+
+use std::io;
+use std::net::SocketAddr;
+
+use mavlink::dialects::common::MavMessage;
+use tokio::net::UdpSocket;
+use tracing::{debug, info, warn};
+
+use super::codec::{self, DecodeCounters, Decoded, FrameEncoder};
+use super::geo::Geodetic;
+use super::handler::{AutopilotPort, Handler, Reply};
+use super::streams::{Stream, StreamRates, StreamSchedule};
+use super::telemetry::{self, Snapshot};
+
+/// Largest UDP payload read at once.
+const MAX_DATAGRAM: usize = 65_536;
+/// Most datagrams read in one turn of the loop.
+const MAX_DATAGRAMS_PER_POLL: usize = 512;
+
+/// Traffic figures of one link.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LinkCounters {
+    pub decode: DecodeCounters,
+    pub messages_sent: u64,
+    /// Sends that failed (no route, buffer full); the message is dropped.
+    pub send_errors: u64,
+    /// Receive errors (e.g. ICMP port unreachable reported for an earlier send).
+    pub recv_errors: u64,
+    /// Times the peer address changed.
+    pub peer_changes: u64,
+}
+
+/// One UDP MAVLink link.
+#[derive(Debug)]
+pub struct Link {
+    name: &'static str,
+    socket: UdpSocket,
+    local: SocketAddr,
+    remote: SocketAddr,
+    peer_heard: bool,
+    encoder: FrameEncoder,
+    schedule: StreamSchedule,
+    rx_buf: Vec<u8>,
+    items: Vec<Decoded>,
+    replies: Vec<Reply>,
+    counters: LinkCounters,
+    uid: u64,
+}
+
+impl Link {
+    /// Binds `bind` (port 0 picks a free port) and starts sending to `remote`.
+    pub async fn bind(
+        name: &'static str,
+        bind: SocketAddr,
+        remote: SocketAddr,
+        rates: &StreamRates,
+        ids: (u8, u8),
+        uid: u64,
+    ) -> io::Result<Link> {
+        let socket = UdpSocket::bind(bind).await?;
+        let local = socket.local_addr()?;
+        info!(link = name, %local, %remote, "MAVLink link listening");
+        Ok(Link {
+            name,
+            socket,
+            local,
+            remote,
+            peer_heard: false,
+            encoder: FrameEncoder::new(ids.0, ids.1),
+            schedule: StreamSchedule::new(rates, 0),
+            rx_buf: vec![0; MAX_DATAGRAM],
+            items: Vec::with_capacity(16),
+            replies: Vec::with_capacity(64),
+            counters: LinkCounters::default(),
+            uid,
+        })
+    }
+
+    pub fn name(&self) -> &'static str {
+        self.name
+    }
+
+    /// The address the socket is bound to.
+    pub fn local_addr(&self) -> SocketAddr {
+        self.local
+    }
+
+    /// Where messages currently go.
+    pub fn remote_addr(&self) -> SocketAddr {
+        self.remote
+    }
+
+    pub fn counters(&self) -> LinkCounters {
+        self.counters
+    }
+
+    /// Reads every datagram waiting on the socket, applies it and sends the replies.
+    /// Returns the number of datagrams read.
+    pub fn poll_input(
+        &mut self,
+        handler: &mut Handler,
+        port: &mut impl AutopilotPort,
+        snapshot: &Snapshot,
+        origin: &Geodetic,
+    ) -> usize {
+        let mut n = 0;
+        // Bounded so a flood cannot starve the physics; the rest waits for the next turn.
+        for _ in 0..MAX_DATAGRAMS_PER_POLL {
+            let (len, from) = match self.socket.try_recv_from(&mut self.rx_buf) {
+                Ok(x) => x,
+                Err(e) if e.kind() == io::ErrorKind::WouldBlock => break,
+                Err(e) => {
+                    // ICMP port unreachable from a peer that went away shows up here on Linux.
+                    self.counters.recv_errors += 1;
+                    debug!(link = self.name, error = %e, "recv error");
+                    continue;
+                }
+            };
+            n += 1;
+            let items = &mut self.items;
+            codec::decode_datagram(&self.rx_buf[..len], &mut self.counters.decode, |d| items.push(d));
+            // Only a sender of valid MAVLink becomes the peer: noise must not hijack the link.
+            if !self.items.is_empty() {
+                self.adopt_peer(from);
+            }
+            let mut items = std::mem::take(&mut self.items);
+            for item in items.drain(..) {
+                handler.handle(item, port, &mut self.schedule, snapshot.time_us, &mut self.replies);
+            }
+            self.items = items;
+            self.flush_replies(snapshot, origin);
+        }
+        n
+    }
+
+    fn adopt_peer(&mut self, from: SocketAddr) {
+        if !self.peer_heard {
+            info!(link = self.name, peer = %from, "MAVLink peer connected");
+        } else if from != self.remote {
+            info!(link = self.name, old = %self.remote, new = %from, "MAVLink peer changed");
+        }
+        if from != self.remote {
+            self.counters.peer_changes += 1;
+            self.remote = from;
+        }
+        self.peer_heard = true;
+    }
+
+    fn flush_replies(&mut self, snapshot: &Snapshot, origin: &Geodetic) {
+        let mut replies = std::mem::take(&mut self.replies);
+        for r in replies.drain(..) {
+            match r {
+                Reply::Message(m) => self.send(&m),
+                Reply::Stream(s) => self.send(&build_stream(s, snapshot, origin)),
+                Reply::AutopilotVersion => self.send(&telemetry::autopilot_version(self.uid)),
+                Reply::RawAck { command, result, target_system, target_component } => {
+                    let bytes = self.encoder.encode_ack_for_raw_command(
+                        command,
+                        result,
+                        target_system,
+                        target_component,
+                    );
+                    send_bytes(&self.socket, self.remote, bytes, self.name, &mut self.counters);
+                }
+            }
+        }
+        self.replies = replies;
+    }
+
+    /// Whether any stream is due at `now_us` (cheap; checked after every step).
+    pub fn streams_due(&self, now_us: u64) -> bool {
+        self.schedule.next_due_us().is_some_and(|t| now_us >= t)
+    }
+
+    /// Sends every stream due at the snapshot's time.
+    pub fn emit_streams(&mut self, snapshot: &Snapshot, origin: &Geodetic) {
+        let mut due = [None; Stream::ALL.len()];
+        let mut k = 0;
+        self.schedule.poll(snapshot.time_us, |s| {
+            due[k] = Some(s);
+            k += 1;
+        });
+        for s in due.into_iter().flatten() {
+            self.send(&build_stream(s, snapshot, origin));
+        }
+    }
+
+    /// Encodes and sends one message to the current remote.
+    pub fn send(&mut self, msg: &MavMessage) {
+        let bytes = self.encoder.encode(msg);
+        send_bytes(&self.socket, self.remote, bytes, self.name, &mut self.counters);
+    }
+}
+
+fn send_bytes(
+    socket: &UdpSocket,
+    to: SocketAddr,
+    bytes: &[u8],
+    name: &'static str,
+    counters: &mut LinkCounters,
+) {
+    match socket.try_send_to(bytes, to) {
+        Ok(_) => counters.messages_sent += 1,
+        Err(e) => {
+            counters.send_errors += 1;
+            // Port unreachable (nobody listening yet) is normal before a client starts.
+            if counters.send_errors.is_power_of_two() {
+                warn!(link = name, %to, error = %e, errors = counters.send_errors, "MAVLink send failed");
+            }
+        }
+    }
+}
+
+/// Builds the message of stream `s` from a snapshot.
+pub fn build_stream(s: Stream, snap: &Snapshot, origin: &Geodetic) -> MavMessage {
+    match s {
+        Stream::Heartbeat => telemetry::heartbeat(snap),
+        Stream::SysStatus => telemetry::sys_status(snap),
+        Stream::ExtendedSysState => telemetry::extended_sys_state(snap),
+        Stream::LocalPositionNed => telemetry::local_position_ned(snap),
+        Stream::GlobalPositionInt => telemetry::global_position_int(snap, origin),
+        Stream::Attitude => telemetry::attitude(snap),
+        Stream::AttitudeQuaternion => telemetry::attitude_quaternion(snap),
+        Stream::GpsRawInt => telemetry::gps_raw_int(snap, origin),
+        Stream::HomePosition => telemetry::home_position(snap, origin),
+        Stream::BatteryStatus => telemetry::battery_status(snap),
+    }
+}

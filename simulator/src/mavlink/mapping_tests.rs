@@ -1,0 +1,359 @@
+//! Tests of the pure MAVLink mapping: setpoint masks, commands and their ACKs, modes in the
+//! heartbeat, health bits, parameters, all against the real autopilot inside a real `Sim`.
+
+use mavlink::MavHeader;
+use mavlink::dialects::common::*;
+use nalgebra::Vector3;
+use neuronav_protocol::px4::{Px4Mode, type_mask};
+
+use super::codec::Decoded;
+use super::handler::{Handler, Reply};
+use super::inbound::*;
+use super::params::{param_id, param_name};
+use super::streams::{StreamRates, StreamSchedule};
+use super::telemetry::{self, Snapshot};
+use crate::autopilot::{AutopilotCommand, ParamValue};
+use crate::scenario::Scenario;
+use crate::sim::Sim;
+
+fn sim() -> Sim {
+    let scenario = Scenario::from_toml_str(include_str!("../../scenarios/default.toml")).unwrap();
+    Sim::new(&scenario).unwrap()
+}
+
+fn setpoint(mask: u16, frame: MavFrame) -> SET_POSITION_TARGET_LOCAL_NED_DATA {
+    SET_POSITION_TARGET_LOCAL_NED_DATA {
+        time_boot_ms: 0,
+        x: 1.0,
+        y: 2.0,
+        z: -3.0,
+        vx: 0.5,
+        vy: -0.5,
+        vz: 0.1,
+        afx: 0.0,
+        afy: 0.0,
+        afz: 0.0,
+        yaw: 0.7,
+        yaw_rate: 0.2,
+        type_mask: PositionTargetTypemask::from_bits_retain(mask),
+        target_system: 1,
+        target_component: 1,
+        coordinate_frame: frame,
+    }
+}
+
+#[test]
+fn mavsdk_velocity_yaw_mask_gives_velocity_and_yaw() {
+    let sp =
+        setpoint_from_local_ned(&setpoint(type_mask::VELOCITY_YAW, MavFrame::MAV_FRAME_LOCAL_NED)).unwrap();
+    assert_eq!(sp.vel_ned, Some(Vector3::new(0.5, -0.5, f64::from(0.1f32))));
+    assert_eq!(sp.yaw_rad, Some(f64::from(0.7f32)));
+    assert_eq!((sp.pos_ned, sp.accel_ned, sp.yaw_rate_rad_s), (None, None, None));
+
+    let sp =
+        setpoint_from_local_ned(&setpoint(type_mask::VELOCITY_ONLY, MavFrame::MAV_FRAME_LOCAL_NED)).unwrap();
+    assert!(sp.vel_ned.is_some() && sp.yaw_rad.is_none());
+
+    let sp =
+        setpoint_from_local_ned(&setpoint(type_mask::POSITION_YAW, MavFrame::MAV_FRAME_LOCAL_NED)).unwrap();
+    assert_eq!(sp.pos_ned, Some(Vector3::new(1.0, 2.0, -3.0)));
+    assert!(sp.vel_ned.is_none());
+}
+
+#[test]
+fn partial_groups_force_empty_masks_other_frames_and_nan_are_refused() {
+    let local = MavFrame::MAV_FRAME_LOCAL_NED;
+    // vx, vy used but vz ignored: a partial velocity group.
+    let partial = type_mask::VELOCITY_ONLY | type_mask::VZ_IGNORE;
+    assert_eq!(setpoint_from_local_ned(&setpoint(partial, local)), Err(SetpointReject::Mask(partial)));
+    let force = type_mask::VELOCITY_ONLY | type_mask::FORCE_SET;
+    assert!(matches!(setpoint_from_local_ned(&setpoint(force, local)), Err(SetpointReject::Mask(_))));
+    let nothing = type_mask::POSITION_IGNORE | type_mask::VELOCITY_IGNORE | type_mask::ACCELERATION_IGNORE;
+    assert!(matches!(setpoint_from_local_ned(&setpoint(nothing, local)), Err(SetpointReject::Mask(_))));
+    assert_eq!(
+        setpoint_from_local_ned(&setpoint(type_mask::VELOCITY_ONLY, MavFrame::MAV_FRAME_BODY_FRD)),
+        Err(SetpointReject::Frame(12))
+    );
+    let mut nan = setpoint(type_mask::VELOCITY_ONLY, local);
+    nan.vx = f32::NAN;
+    assert_eq!(setpoint_from_local_ned(&nan), Err(SetpointReject::NotFinite));
+    // NaN yaw with the yaw bit clear is "no yaw", as in PX4.
+    let mut nan_yaw = setpoint(type_mask::VELOCITY_YAW, local);
+    nan_yaw.yaw = f32::NAN;
+    assert_eq!(setpoint_from_local_ned(&nan_yaw).unwrap().yaw_rad, None);
+}
+
+fn long(command: MavCmd, params: [f32; 7]) -> CommandRequest {
+    CommandRequest { command, params, target_system: 1, target_component: 1 }
+}
+
+#[test]
+fn commands_map_like_px4_with_nan_and_zero_params() {
+    let nan = [f32::NAN; 7];
+    let home_alt = 488.0;
+    let plan = |c, p| plan_command(&long(c, p), home_alt);
+    use AutopilotCommand as A;
+    assert_eq!(
+        plan(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        CommandPlan::Autopilot(A::Arm { force: false })
+    );
+    assert_eq!(
+        plan(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0, 21196.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        CommandPlan::Autopilot(A::Disarm { force: true })
+    );
+    assert_eq!(
+        plan(MavCmd::MAV_CMD_NAV_TAKEOFF, nan),
+        CommandPlan::Autopilot(A::Takeoff { altitude_m: None })
+    );
+    assert_eq!(
+        plan(MavCmd::MAV_CMD_NAV_TAKEOFF, [0.0; 7]),
+        CommandPlan::Autopilot(A::Takeoff { altitude_m: None })
+    );
+    let mut amsl = [f32::NAN; 7];
+    amsl[6] = 491.0;
+    assert_eq!(
+        plan(MavCmd::MAV_CMD_NAV_TAKEOFF, amsl),
+        CommandPlan::Autopilot(A::Takeoff { altitude_m: Some(3.0) })
+    );
+    assert_eq!(plan(MavCmd::MAV_CMD_NAV_LAND, nan), CommandPlan::Autopilot(A::Land));
+    assert_eq!(plan(MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, nan), CommandPlan::Autopilot(A::ReturnToLaunch));
+    // MAVSDK offboard.start() and stop(); pymavlink set_mode('OFFBOARD').
+    let mode =
+        |p1, p2, p3| plan(MavCmd::MAV_CMD_DO_SET_MODE, [p1, p2, p3, f32::NAN, f32::NAN, f32::NAN, f32::NAN]);
+    assert_eq!(mode(129.0, 6.0, 0.0), CommandPlan::Autopilot(A::SetMode(Px4Mode::Offboard)));
+    assert_eq!(mode(129.0, 4.0, 3.0), CommandPlan::Autopilot(A::SetMode(Px4Mode::AutoLoiter)));
+    assert_eq!(mode(29.0, 6.0, 0.0), CommandPlan::Autopilot(A::SetMode(Px4Mode::Offboard)));
+    assert_eq!(mode(0.0, 6.0, 0.0), CommandPlan::Refuse(MavResult::MAV_RESULT_DENIED));
+    assert_eq!(mode(1.0, 4.0, 0.0), CommandPlan::Refuse(MavResult::MAV_RESULT_DENIED));
+    assert_eq!(
+        plan(MavCmd::MAV_CMD_REQUEST_MESSAGE, [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        CommandPlan::RequestMessage { message_id: 148 }
+    );
+    assert_eq!(
+        plan(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, [245.0, 200_000.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        CommandPlan::SetMessageInterval { message_id: 245, interval_us: 200_000.0 }
+    );
+    assert_eq!(
+        plan(MavCmd::MAV_CMD_DO_SET_SERVO, nan),
+        CommandPlan::Refuse(MavResult::MAV_RESULT_UNSUPPORTED)
+    );
+    assert_eq!(mode_from_set_mode(1, Px4Mode::AutoLand.custom_mode()), Some(Px4Mode::AutoLand));
+    assert_eq!(mode_from_set_mode(0, Px4Mode::AutoLand.custom_mode()), None);
+}
+
+#[test]
+fn heartbeat_carries_px4_custom_mode_armed_flag_and_state() {
+    let mut s = Snapshot::at_rest();
+    s.mode = Px4Mode::Offboard;
+    s.armed = true;
+    let MavMessage::HEARTBEAT(hb) = telemetry::heartbeat(&s) else { panic!() };
+    assert_eq!(hb.custom_mode, 393_216);
+    assert_eq!(hb.base_mode.bits(), 129);
+    assert_eq!(hb.autopilot, MavAutopilot::MAV_AUTOPILOT_PX4);
+    assert_eq!(hb.mavtype, MavType::MAV_TYPE_QUADROTOR);
+    assert_eq!(hb.system_status, MavState::MAV_STATE_ACTIVE);
+    s.armed = false;
+    s.mode = Px4Mode::AutoLoiter;
+    let MavMessage::HEARTBEAT(hb) = telemetry::heartbeat(&s) else { panic!() };
+    assert_eq!((hb.custom_mode, hb.base_mode.bits()), (50_593_792, 1));
+    assert_eq!(hb.system_status, MavState::MAV_STATE_STANDBY);
+}
+
+#[test]
+fn prearm_bit_follows_prearm_checks_and_battery_energy_is_in_hectojoules() {
+    let mut s = Snapshot::at_rest();
+    let prearm = MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
+    let MavMessage::SYS_STATUS(st) = telemetry::sys_status(&s) else { panic!() };
+    assert!(st.onboard_control_sensors_health.contains(prearm));
+    assert_eq!(st.onboard_control_sensors_present_extended.bits(), 0);
+    s.prearm_ok = false;
+    let MavMessage::SYS_STATUS(st) = telemetry::sys_status(&s) else { panic!() };
+    assert!(!st.onboard_control_sensors_health.contains(prearm));
+    assert!(st.onboard_control_sensors_present.contains(prearm));
+    s.battery.consumed_j = 12_345.0;
+    s.battery.consumed_mah = 150.4;
+    s.battery.current_a = 9.87;
+    let MavMessage::BATTERY_STATUS(b) = telemetry::battery_status(&s) else { panic!() };
+    assert_eq!((b.energy_consumed, b.current_consumed, b.current_battery), (123, 150, 987));
+}
+
+struct Bench {
+    sim: Sim,
+    handler: Handler,
+    schedule: StreamSchedule,
+    out: Vec<Reply>,
+}
+
+impl Bench {
+    fn new() -> Self {
+        Self {
+            sim: sim(),
+            handler: Handler::new(1, 1, 488.0),
+            schedule: StreamSchedule::new(&StreamRates::default(), 0),
+            out: Vec::new(),
+        }
+    }
+
+    fn send(&mut self, msg: MavMessage) -> Vec<Reply> {
+        let header = MavHeader { system_id: 255, component_id: 190, sequence: 0 };
+        let item = Decoded::Message { header, version: mavlink::MavlinkVersion::V2, msg };
+        self.handler.handle(item, &mut self.sim, &mut self.schedule, 0, &mut self.out);
+        std::mem::take(&mut self.out)
+    }
+
+    fn command(&mut self, command: MavCmd, p: [f32; 7], target: (u8, u8)) -> Vec<Reply> {
+        self.send(MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            param1: p[0],
+            param2: p[1],
+            param3: p[2],
+            param4: p[3],
+            param5: p[4],
+            param6: p[5],
+            param7: p[6],
+            command,
+            target_system: target.0,
+            target_component: target.1,
+            confirmation: 0,
+        }))
+    }
+}
+
+fn ack_of(replies: &[Reply]) -> &COMMAND_ACK_DATA {
+    match replies.first() {
+        Some(Reply::Message(MavMessage::COMMAND_ACK(a))) => a,
+        other => panic!("expected a COMMAND_ACK first, got {other:?}"),
+    }
+}
+
+#[test]
+fn commands_reach_the_autopilot_and_are_acked_to_the_sender() {
+    let mut b = Bench::new();
+    let r = b.command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], (1, 1));
+    let ack = ack_of(&r);
+    assert_eq!(
+        (ack.command, ack.result),
+        (MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, MavResult::MAV_RESULT_ACCEPTED)
+    );
+    assert_eq!((ack.target_system, ack.target_component), (255, 190));
+    assert!(b.sim.autopilot().status().armed);
+    // OFFBOARD without a setpoint stream is refused by the autopilot, not by the endpoint.
+    let r = b.command(MavCmd::MAV_CMD_DO_SET_MODE, [129.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0], (1, 1));
+    assert_ne!(ack_of(&r).result, MavResult::MAV_RESULT_ACCEPTED);
+    let r = b.command(MavCmd::MAV_CMD_DO_SET_SERVO, [0.0; 7], (1, 1));
+    assert_eq!(ack_of(&r).result, MavResult::MAV_RESULT_UNSUPPORTED);
+    let r = b.command(MavCmd::MAV_CMD_REQUEST_MESSAGE, [148.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], (1, 1));
+    assert_eq!(r.get(1), Some(&Reply::AutopilotVersion));
+    // A command for another system is neither executed nor answered.
+    let r = b.command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7], (42, 1));
+    assert!(r.is_empty());
+    assert!(b.sim.autopilot().status().armed);
+    let c = b.handler.counters;
+    assert_eq!((c.commands, c.commands_accepted, c.commands_unsupported, c.foreign_target), (4, 2, 1, 1));
+}
+
+#[test]
+fn setpoints_reach_the_autopilot_and_bad_ones_are_counted() {
+    let mut b = Bench::new();
+    let mut sp = setpoint(type_mask::VELOCITY_ONLY, MavFrame::MAV_FRAME_LOCAL_NED);
+    sp.target_system = 0;
+    sp.target_component = 0; // pymavlink scripts often broadcast
+    for _ in 0..3 {
+        assert!(b.send(MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp.clone())).is_empty());
+    }
+    b.send(MavMessage::SET_POSITION_TARGET_LOCAL_NED(setpoint(0, MavFrame::MAV_FRAME_BODY_FRD)));
+    assert_eq!(b.sim.autopilot().status().offboard_setpoints_received, 3);
+    assert_eq!((b.handler.counters.setpoints_accepted, b.handler.counters.setpoints_rejected), (3, 1));
+}
+
+#[test]
+fn params_are_read_set_and_listed_with_count_and_index() {
+    let mut b = Bench::new();
+    let count = b.sim.autopilot().params().len();
+    let r = b.send(MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA {
+        target_system: 1,
+        target_component: 1,
+    }));
+    assert_eq!(r.len(), count);
+    for (i, reply) in r.iter().enumerate() {
+        let Reply::Message(MavMessage::PARAM_VALUE(p)) = reply else { panic!() };
+        assert_eq!((usize::from(p.param_index), usize::from(p.param_count)), (i, count));
+    }
+    let set = |value: f32, param_type| {
+        MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value: value,
+            target_system: 1,
+            target_component: 1,
+            param_id: param_id("COM_OBL_RC_ACT"),
+            param_type,
+        })
+    };
+    let r = b.send(set(f32::from_bits(4), MavParamType::MAV_PARAM_TYPE_INT32));
+    let Some(Reply::Message(MavMessage::PARAM_VALUE(p))) = r.first() else { panic!("{r:?}") };
+    assert_eq!((p.param_value.to_bits(), p.param_type), (4, MavParamType::MAV_PARAM_TYPE_INT32));
+    assert_eq!(b.sim.autopilot().params().get("COM_OBL_RC_ACT"), Some(ParamValue::I32(4)));
+    let read = MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+        param_index: -1,
+        target_system: 1,
+        target_component: 1,
+        param_id: param_id("NO_SUCH_PARAM"),
+    });
+    assert!(b.send(read).is_empty());
+    assert_eq!(b.handler.counters.param_errors, 1);
+    assert_eq!(param_name(&param_id("COM_OF_LOSS_T")).as_deref(), Some("COM_OF_LOSS_T"));
+}
+
+#[test]
+#[allow(deprecated)] // SET_MODE is deprecated but still sent by pymavlink and MAVProxy
+fn command_int_and_set_mode_message_work_like_command_long() {
+    let mut b = Bench::new();
+    let int = |command, p1: f32, p2: f32| {
+        MavMessage::COMMAND_INT(COMMAND_INT_DATA {
+            param1: p1,
+            param2: p2,
+            param3: f32::NAN,
+            param4: f32::NAN,
+            x: 0,
+            y: 0,
+            z: f32::NAN,
+            command,
+            target_system: 1,
+            target_component: 1,
+            frame: MavFrame::MAV_FRAME_GLOBAL,
+            current: 0,
+            autocontinue: 0,
+        })
+    };
+    let r = b.send(int(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0));
+    assert_eq!(ack_of(&r).result, MavResult::MAV_RESULT_ACCEPTED);
+    assert!(b.sim.autopilot().status().armed);
+    let r = b.send(int(MavCmd::MAV_CMD_NAV_TAKEOFF, f32::NAN, f32::NAN));
+    assert_eq!(ack_of(&r).result, MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(b.sim.autopilot().status().mode, Px4Mode::AutoTakeoff);
+    let set_mode = MavMessage::SET_MODE(SET_MODE_DATA {
+        custom_mode: Px4Mode::AutoLand.custom_mode(),
+        target_system: 1,
+        base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    });
+    let r = b.send(set_mode);
+    let ack = ack_of(&r);
+    assert_eq!((ack.command, ack.result), (MavCmd::MAV_CMD_DO_SET_MODE, MavResult::MAV_RESULT_ACCEPTED));
+    assert_eq!(b.sim.autopilot().status().mode, Px4Mode::AutoLand);
+    assert_eq!(b.handler.counters.set_mode_messages, 1);
+}
+
+#[test]
+fn set_message_interval_and_request_message_use_the_link_schedule() {
+    let mut b = Bench::new();
+    let r =
+        b.command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, [245.0, 100_000.0, 0.0, 0.0, 0.0, 0.0, 0.0], (1, 1));
+    assert_eq!(ack_of(&r).result, MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(b.schedule.interval_of(super::streams::Stream::ExtendedSysState), Some(100_000));
+    let r =
+        b.command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, [9999.0, 100_000.0, 0.0, 0.0, 0.0, 0.0, 0.0], (1, 1));
+    assert_eq!(ack_of(&r).result, MavResult::MAV_RESULT_UNSUPPORTED);
+    let r = b.command(MavCmd::MAV_CMD_REQUEST_MESSAGE, [242.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], (1, 1));
+    assert_eq!(r.get(1), Some(&Reply::Stream(super::streams::Stream::HomePosition)));
+    let r = b.command(MavCmd::MAV_CMD_REQUEST_MESSAGE, [395.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], (1, 1));
+    assert_eq!(ack_of(&r).result, MavResult::MAV_RESULT_UNSUPPORTED);
+    assert_eq!(r.len(), 1);
+}

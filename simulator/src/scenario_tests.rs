@@ -1,0 +1,150 @@
+//! Scenario parsing, validation and randomisation.
+
+use super::*;
+use crate::world::{Direction, World};
+
+fn shipped_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")
+}
+
+fn shipped() -> Vec<(PathBuf, Scenario)> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(shipped_dir())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    files
+        .into_iter()
+        .map(|p| {
+            let s = Scenario::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+            (p, s)
+        })
+        .collect()
+}
+
+#[test]
+fn every_shipped_scenario_parses_validates_and_builds_a_world() {
+    let all = shipped();
+    let names: Vec<&str> = all.iter().map(|(_, s)| s.name.as_str()).collect();
+    for want in ["default", "paper", "far", "offset_start"] {
+        assert!(names.contains(&want), "missing shipped scenario {want}: {names:?}");
+    }
+    for (path, s) in &all {
+        assert_eq!(path.file_stem().unwrap().to_str().unwrap(), s.name, "file name matches scenario name");
+        World::new(&s.world_config()).unwrap();
+        s.airframe().unwrap();
+    }
+}
+
+#[test]
+fn shipped_scenarios_say_what_their_names_promise() {
+    let get = |n: &str| Scenario::load(shipped_dir().join(format!("{n}.toml"))).unwrap();
+    let d = get("default");
+    assert_eq!((d.gates[0].depth_m, d.gates[0].speed_m_s, d.gates[0].half_range_m), (4.0, 0.8, 2.0));
+    assert_eq!(d.physics.dt_us(), 1000);
+    assert_eq!(get("paper").gates[0].speed_m_s, 4.0);
+    assert_eq!(get("far").gates[0].depth_m, 9.0);
+    let o = get("offset_start");
+    assert_eq!(o.start_pos_ned(), Vector3::new(0.0, 1.5, 0.0));
+    assert!((o.start_altitude_m() - 2.3).abs() < 1e-12);
+}
+
+#[test]
+fn defaults_fill_a_minimal_file() {
+    let s = Scenario::from_toml_str("name = \"m\"\nseed = 7\n[[gates]]\ndepth_m = 5.0\n").unwrap();
+    assert_eq!(s.physics.dt_s, 0.001);
+    assert_eq!(s.vehicle, VehicleConfig::default());
+    assert_eq!(s.gates[0], GateConfig::at_depth(5.0));
+    assert_eq!(s.gates[0].direction, Direction::East);
+    assert!(s.room.is_none() && s.walls.is_empty() && s.autopilot.is_empty() && s.sensors.is_none());
+    assert_eq!(s.start_altitude_m(), 1.5);
+}
+
+#[test]
+fn errors_name_the_field() {
+    let cases = [
+        ("name = \"x\"\nseed = 1\nbogus = 3\n", "bogus"),
+        ("name = \"x\"\nseed = 1\n[[gates]]\ndepth_m = 4.0\nspeeed_m_s = 1.0\n", "speeed_m_s"),
+        ("name = \"x\"\n", "seed"),
+        ("name = \"x\"\nseed = 1\n[physics]\ndt_s = 0.0000015\n", "physics.dt_s"),
+        ("name = \"x\"\nseed = 1\n[physics]\ndt_s = 0.5\n", "physics.dt_s"),
+        ("name = \"x\"\nseed = 1\n[vehicle]\nstart_east_m = 2.5\n", "vehicle.start_east_m"),
+        (
+            "name = \"x\"\nseed = 1\n[vehicle]\nstart_altitude_offset_m = -1.2\n",
+            "vehicle.start_altitude_offset_m",
+        ),
+        ("name = \"x\"\nseed = 1\n[vehicle]\nbounding_radius_m = 0\n", "vehicle.bounding_radius_m"),
+        ("name = \"x\"\nseed = 1\n[[gates]]\ndepth_m = 4.0\nphase_m = -2.5\n", "gates[0].phase_m"),
+        ("name = \"x\"\nseed = 1\n[[gates]]\ndepth_m = 4.0\ndirection = \"up\"\n", "direction"),
+        (
+            "name = \"x\"\nseed = 1\n[[gates]]\ndepth_m = 4.0\n[room]\nhalf_width_m = 2.0\n",
+            "room.half_width_m",
+        ),
+        ("name = \"x\"\nseed = 1\n[scoring]\nrest_speed_m_s = -1.0\n", "scoring.rest_speed_m_s"),
+        ("name = \"x\"\nseed = 1\n[autopilot]\nmpc_xy = 1.0\n", "autopilot.mpc_xy"),
+        ("name = \"\"\nseed = 1\n", "name"),
+    ];
+    for (text, field) in cases {
+        let err = Scenario::from_toml_str(text).expect_err(text).to_string();
+        assert!(err.contains(field), "error for {text:?} should name {field}: {err}");
+    }
+}
+
+#[test]
+fn load_reports_missing_files_and_resolves_airframe_paths() {
+    let err = Scenario::load("/nonexistent/nope.toml").unwrap_err();
+    assert!(matches!(err, ScenarioError::Io { .. }), "{err}");
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("frame.toml"), crate::airframe::BEBOP2_TOML).unwrap();
+    let file = dir.path().join("s.toml");
+    std::fs::write(&file, "name = \"s\"\nseed = 1\n[vehicle]\nairframe = \"frame.toml\"\n").unwrap();
+    let s = Scenario::load(&file).unwrap();
+    assert_eq!(s.airframe().unwrap(), Airframe::bebop2());
+    std::fs::write(&file, "name = \"s\"\nseed = 1\n[vehicle]\nairframe = \"missing.toml\"\n").unwrap();
+    let err = Scenario::load(&file).unwrap().airframe().unwrap_err().to_string();
+    assert!(err.contains("missing.toml"), "{err}");
+}
+
+#[test]
+fn sensors_table_passes_through() {
+    let s =
+        Scenario::from_toml_str("name = \"x\"\nseed = 1\n[sensors]\n[sensors.dvs]\nwidth = 346\n").unwrap();
+    let sensors = s.sensors.as_ref().unwrap();
+    assert_eq!(sensors["dvs"]["width"].as_integer(), Some(346));
+}
+
+#[test]
+fn toml_round_trip() {
+    for (_, s) in shipped() {
+        let text = s.to_toml_string().unwrap();
+        let mut back = Scenario::from_toml_str(&text).unwrap();
+        back.base_dir = s.base_dir.clone();
+        assert_eq!(back, s);
+    }
+}
+
+#[test]
+fn randomized_variants_are_deterministic_in_range_and_valid() {
+    let base = Scenario::load(shipped_dir().join("two_gates.toml")).unwrap();
+    let ranges = RandomRanges::default();
+    let a = base.randomized(11, &ranges).unwrap();
+    assert_eq!(a, base.randomized(11, &ranges).unwrap());
+    assert_ne!(a, base.randomized(12, &ranges).unwrap());
+    assert_eq!((a.name.as_str(), a.seed), ("two_gates-11", 11));
+    for seed in 0..200 {
+        let s = base.randomized(seed, &ranges).unwrap();
+        assert!(s.gates.windows(2).all(|w| w[0].depth_m <= w[1].depth_m));
+        for g in &s.gates {
+            assert!((2.0..=9.0).contains(&g.depth_m) && (0.8..=4.0).contains(&g.speed_m_s));
+            assert!(g.phase_m.abs() <= g.half_range_m);
+        }
+        assert!(s.vehicle.start_east_m.abs() <= 2.0);
+    }
+    let bad = RandomRanges { depth_m: [5.0, 3.0], ..ranges };
+    assert!(base.randomized(1, &bad).unwrap_err().to_string().contains("ranges.depth_m"));
+    let fixed = RandomRanges { depth_m: [6.0, 6.0], phase: false, direction: false, ..ranges };
+    let f = base.randomized(3, &fixed).unwrap();
+    assert!(f.gates.iter().all(|g| g.depth_m == 6.0));
+    assert_eq!(f.gates[1].direction, Direction::West);
+}

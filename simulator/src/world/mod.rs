@@ -1,0 +1,254 @@
+//! The world the vehicle flies in: moving ring gates, the floor (`down = 0`) and walls.
+//!
+//! A pure core: `World` holds the configured solids and places the gates at the time it is
+//! advanced to; it does no I/O and reads no clock. Contact, clearance and pass-through are
+//! judged in [`scoring`]; pixels are the cameras' business.
+
+pub mod gate;
+pub mod geometry;
+pub mod scoring;
+pub mod walls;
+
+use serde::{Deserialize, Serialize};
+
+pub use gate::{Direction, Gate, GateConfig, GateMotion};
+pub use walls::{RoomConfig, Wall, WallConfig};
+
+/// Why a world could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum WorldError {
+    #[error("invalid {field}: {reason}")]
+    Invalid { field: String, reason: String },
+}
+
+/// Everything needed to build a [`World`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct WorldConfig {
+    /// The gates, flown in order.
+    #[serde(default)]
+    pub gates: Vec<GateConfig>,
+    /// An optional room around the course.
+    #[serde(default)]
+    pub room: Option<RoomConfig>,
+    /// Extra boxes.
+    #[serde(default)]
+    pub walls: Vec<WallConfig>,
+    /// Seed from which every default texture seed is derived.
+    #[serde(default)]
+    pub texture_seed: u64,
+}
+
+impl WorldConfig {
+    pub fn validate(&self) -> Result<(), WorldError> {
+        if self.gates.len() > 64 {
+            return Err(WorldError::Invalid {
+                field: "gates".into(),
+                reason: format!("at most 64 gates, got {}", self.gates.len()),
+            });
+        }
+        for (i, g) in self.gates.iter().enumerate() {
+            g.validate(i)?;
+        }
+        if let Some(room) = &self.room {
+            room.validate()?;
+            for (i, g) in self.gates.iter().enumerate() {
+                let reach = g.half_range_m + g.major_radius_m + g.minor_radius_m;
+                if reach >= room.half_width_m {
+                    return Err(WorldError::Invalid {
+                        field: "room.half_width_m".into(),
+                        reason: format!(
+                            "gate {i} sweeps out to ±{reach} m East, which does not fit in ±{} m",
+                            room.half_width_m
+                        ),
+                    });
+                }
+                let top = g.center_height_m + g.major_radius_m + g.minor_radius_m;
+                if room.ceiling && top >= room.height_m {
+                    return Err(WorldError::Invalid {
+                        field: "room.height_m".into(),
+                        reason: format!(
+                            "gate {i} reaches {top} m up, above the ceiling at {} m",
+                            room.height_m
+                        ),
+                    });
+                }
+            }
+        }
+        for (i, w) in self.walls.iter().enumerate() {
+            w.validate(i)?;
+        }
+        Ok(())
+    }
+
+    /// North of the deepest gate plane (0 without gates).
+    pub fn max_depth_m(&self) -> f64 {
+        self.gates.iter().map(|g| g.depth_m).fold(0.0, f64::max)
+    }
+}
+
+/// SplitMix64: a tiny, well-mixed hash for deriving independent seeds from one seed.
+pub fn derive_seed(seed: u64, stream: u64) -> u64 {
+    let mut z = seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Stream ids for [`derive_seed`]: the floor, then room walls, then explicit walls.
+const FLOOR_STREAM: u64 = 1;
+const ROOM_STREAM: u64 = 0x100;
+const WALL_STREAM: u64 = 0x1000;
+
+/// The world at one instant.
+#[derive(Debug, Clone)]
+pub struct World {
+    gate_cfgs: Vec<GateConfig>,
+    motions: Vec<GateMotion>,
+    gates: Vec<Gate>,
+    walls: Vec<Wall>,
+    floor_texture_seed: u64,
+    time_s: f64,
+}
+
+impl World {
+    /// Builds the world at t = 0.
+    pub fn new(cfg: &WorldConfig) -> Result<World, WorldError> {
+        cfg.validate()?;
+        let motions: Vec<GateMotion> = cfg.gates.iter().map(GateMotion::new).collect();
+        let gates = cfg
+            .gates
+            .iter()
+            .zip(&motions)
+            .enumerate()
+            .map(|(i, (g, m))| Gate::at(i as u32, g, m, 0.0))
+            .collect();
+        let mut walls = match &cfg.room {
+            Some(room) => {
+                room.walls(cfg.max_depth_m(), |i| derive_seed(cfg.texture_seed, ROOM_STREAM + i as u64))
+            }
+            None => Vec::new(),
+        };
+        walls.extend(
+            cfg.walls
+                .iter()
+                .enumerate()
+                .map(|(i, w)| w.wall(derive_seed(cfg.texture_seed, WALL_STREAM + i as u64))),
+        );
+        Ok(World {
+            gate_cfgs: cfg.gates.clone(),
+            motions,
+            gates,
+            walls,
+            floor_texture_seed: derive_seed(cfg.texture_seed, FLOOR_STREAM),
+            time_s: 0.0,
+        })
+    }
+
+    /// Places every gate where it is at `t_s` (exact; any order of calls, no accumulation).
+    pub fn advance_to(&mut self, t_s: f64) {
+        self.time_s = t_s;
+        for (i, gate) in self.gates.iter_mut().enumerate() {
+            *gate = Gate::at(i as u32, &self.gate_cfgs[i], &self.motions[i], t_s);
+        }
+    }
+
+    /// Where gate `index` is (or was, or will be) at `t_s`, without moving the world.
+    pub fn gate_at(&self, index: usize, t_s: f64) -> Option<Gate> {
+        Some(Gate::at(index as u32, self.gate_cfgs.get(index)?, &self.motions[index], t_s))
+    }
+
+    /// The time the world was last advanced to, s.
+    pub fn time_s(&self) -> f64 {
+        self.time_s
+    }
+
+    pub fn gates(&self) -> &[Gate] {
+        &self.gates
+    }
+
+    pub fn gate_configs(&self) -> &[GateConfig] {
+        &self.gate_cfgs
+    }
+
+    pub fn walls(&self) -> &[Wall] {
+        &self.walls
+    }
+
+    /// The floor's height in NED down, m: always 0 (the floor is the plane `down = 0`).
+    pub fn floor_down_m(&self) -> f64 {
+        0.0
+    }
+
+    /// Seed of the floor's texture.
+    pub fn floor_texture_seed(&self) -> u64 {
+        self.floor_texture_seed
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    fn cfg() -> WorldConfig {
+        WorldConfig {
+            gates: vec![
+                GateConfig::at_depth(4.0),
+                GateConfig { direction: Direction::West, ..GateConfig::at_depth(7.0) },
+            ],
+            room: Some(RoomConfig::default()),
+            walls: vec![WallConfig {
+                min_ned: [2.0, 3.0, -1.0],
+                max_ned: [2.5, 3.5, 0.0],
+                texture_seed: Some(7),
+            }],
+            texture_seed: 42,
+        }
+    }
+
+    #[test]
+    fn gates_move_and_report_velocity() {
+        let mut w = World::new(&cfg()).unwrap();
+        assert_eq!(w.gates()[0].center_ned, Vector3::new(4.0, 0.0, -1.5));
+        w.advance_to(1.0);
+        let g = &w.gates()[0];
+        assert!((g.center_ned - Vector3::new(4.0, 0.8, -1.5)).norm() < 1e-12);
+        assert_eq!(g.vel_ned, Vector3::new(0.0, 0.8, 0.0));
+        assert_eq!(w.gates()[1].vel_ned.y, -0.8);
+        assert_eq!(w.gates()[1].id, 1);
+        assert_eq!(w.gate_at(0, 1.0), Some(*g));
+        assert_eq!(w.gate_at(2, 1.0), None);
+        // Stepping forward in small steps and jumping land in the same place.
+        let mut stepped = World::new(&cfg()).unwrap();
+        for k in 1..=12_345 {
+            stepped.advance_to(k as f64 * 1e-3);
+        }
+        let mut jumped = World::new(&cfg()).unwrap();
+        jumped.advance_to(12.345);
+        assert_eq!(stepped.gates(), jumped.gates());
+    }
+
+    #[test]
+    fn walls_and_seeds_are_deterministic() {
+        let a = World::new(&cfg()).unwrap();
+        let b = World::new(&cfg()).unwrap();
+        assert_eq!(a.walls(), b.walls());
+        assert_eq!(a.walls().len(), 6);
+        assert_eq!(a.walls()[5].texture_seed, 7);
+        let seeds: std::collections::BTreeSet<u64> = a.walls().iter().map(|w| w.texture_seed).collect();
+        assert_eq!(seeds.len(), 6, "texture seeds should differ");
+        let other = World::new(&WorldConfig { texture_seed: 43, ..cfg() }).unwrap();
+        assert_ne!(a.floor_texture_seed(), other.floor_texture_seed());
+        assert_eq!(a.floor_down_m(), 0.0);
+    }
+
+    #[test]
+    fn room_too_narrow_for_the_gate_is_rejected() {
+        let mut c = cfg();
+        c.room = Some(RoomConfig { half_width_m: 2.5, ..RoomConfig::default() });
+        let err = World::new(&c).unwrap_err().to_string();
+        assert!(err.contains("room.half_width_m"), "{err}");
+    }
+}

@@ -1,0 +1,284 @@
+//! The stepping side of the Zenoh shell: after every physics step it advances the sensor
+//! suite, encodes what the sensors released with the protocol crate into recycled buffers,
+//! builds the ground truth at the end of every event batch, and queues it all for the
+//! publishing threads without ever waiting (a full queue drops the new message and counts it).
+//!
+//! Health (the counters of [`super::counters`] plus the sensors' own) is published every
+//! `health_period_s` of simulated time.
+
+use std::sync::Arc;
+
+use neuronav_protocol::depth::encode_depth_image;
+use neuronav_protocol::events::encode_event_batch;
+use neuronav_protocol::monitor::{Health, Truth};
+
+use super::config::ZenohConfig;
+use super::counters::{Counters, Stream};
+use super::session::{StatusBoard, StreamSender};
+use super::truth::{empty_truth, fill_truth};
+use crate::camera::suite::interpolate;
+use crate::camera::{SensorError, SensorOutputs, SensorSuite, SensorsConfig};
+use crate::runner::StepObserver;
+use crate::scenario::Scenario;
+use crate::sim::Sim;
+use crate::vehicle::VehicleState;
+use crate::world::{Gate, World};
+
+/// Simulated time between updates of the status board's mode, µs.
+const STATUS_PERIOD_US: u64 = 50_000;
+
+/// The `[sensors]` section of a scenario (defaults when absent), validated.
+pub fn sensors_config(scenario: &Scenario) -> Result<SensorsConfig, SensorError> {
+    let cfg = match &scenario.sensors {
+        None => SensorsConfig::default(),
+        Some(t) => t.clone().try_into().map_err(|e: toml::de::Error| SensorError::Config(e.to_string()))?,
+    };
+    cfg.validate().map_err(SensorError::Config)?;
+    Ok(cfg)
+}
+
+/// Runs the sensors along the simulation and queues their output for Zenoh.
+#[derive(Debug)]
+pub struct SensorPublisher {
+    suite: SensorSuite,
+    out: SensorOutputs,
+    tx: StreamSender,
+    status: Arc<StatusBoard>,
+    truth: Truth,
+    gates: Vec<Gate>,
+    prev: Option<(u64, VehicleState)>,
+    health_period_us: u64,
+    next_health_us: u64,
+    next_status_us: u64,
+}
+
+impl SensorPublisher {
+    /// `suite` is stepped by this publisher from now on; `tx` and `status` come from
+    /// [`super::ZenohPublisher::start`].
+    pub fn new(suite: SensorSuite, tx: StreamSender, status: Arc<StatusBoard>, cfg: &ZenohConfig) -> Self {
+        Self {
+            suite,
+            out: SensorOutputs::default(),
+            tx,
+            status,
+            truth: empty_truth(),
+            gates: Vec::new(),
+            prev: None,
+            health_period_us: (cfg.health_period_s * 1e6).round().max(1.0) as u64,
+            next_health_us: 0,
+            next_status_us: 0,
+        }
+    }
+
+    /// The sensors being stepped.
+    pub fn suite(&self) -> &SensorSuite {
+        &self.suite
+    }
+
+    /// The shared counters.
+    pub fn counters(&self) -> &Arc<Counters> {
+        self.tx.counters()
+    }
+
+    /// One step at simulated time `t_us`: the sensors, then the messages. `mode` is what the
+    /// simulator is doing (for the status queryable); it is only read every 50 ms.
+    pub fn publish_step(
+        &mut self,
+        t_us: u64,
+        state: &VehicleState,
+        world: &World,
+        energy_j: f64,
+        mode: impl FnOnce() -> String,
+    ) {
+        self.suite.step(t_us as f64 * 1e-6, state, world, &mut self.out);
+        let batches = std::mem::take(&mut self.out.event_batches);
+        for (header, events) in &batches {
+            let mut buf = self.tx.buffer(Stream::Dvs);
+            match encode_event_batch(header, events, &mut buf) {
+                Ok(()) => {
+                    if self.tx.send(Stream::Dvs, buf) {
+                        self.counters()
+                            .dvs_events
+                            .fetch_add(events.len() as u64, std::sync::atomic::Ordering::Relaxed);
+                    }
+                }
+                Err(e) => self.encode_failed(Stream::Dvs, buf, &e),
+            }
+            self.send_truth(header.t_end_us(), t_us, state, world, energy_j);
+        }
+        self.out.event_batches = batches;
+        if let Some((header, depth_mm)) = &self.out.depth {
+            let mut buf = self.tx.buffer(Stream::Depth);
+            match encode_depth_image(header, depth_mm, &mut buf) {
+                Ok(()) => {
+                    self.tx.send(Stream::Depth, buf);
+                }
+                Err(e) => self.encode_failed(Stream::Depth, buf, &e),
+            }
+        }
+        self.prev = Some((t_us, *state));
+        if t_us >= self.next_status_us {
+            self.status.update(t_us, &mode());
+            self.next_status_us = t_us + STATUS_PERIOD_US;
+        }
+        if t_us >= self.next_health_us {
+            self.send_health(t_us);
+            self.next_health_us = t_us + self.health_period_us;
+        }
+    }
+
+    fn encode_failed(&mut self, s: Stream, buf: Vec<u8>, e: &neuronav_protocol::ProtocolError) {
+        let n = self.tx.counters().stream(s).encode_errors.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        if n == 0 || n.is_power_of_two() {
+            tracing::warn!(stream = s.name(), error = %e, failures = n + 1, "message not encodable; dropped");
+        }
+        self.tx.recycle(s, buf);
+    }
+
+    /// Truth at the end of an event batch, `t_batch_us` (≤ `t_us`, the step's time): the
+    /// vehicle interpolated between the previous and this step, the gates placed exactly.
+    fn send_truth(&mut self, t_batch_us: u64, t_us: u64, state: &VehicleState, world: &World, energy_j: f64) {
+        let t = t_batch_us.min(t_us);
+        let vehicle = match self.prev {
+            Some((t0, s0)) if t0 < t_us && t < t_us => {
+                interpolate(&s0, state, (t - t0) as f64 / (t_us - t0) as f64)
+            }
+            _ => *state,
+        };
+        self.gates.clear();
+        let t_s = t as f64 * 1e-6;
+        self.gates.extend((0..world.gates().len()).filter_map(|i| world.gate_at(i, t_s)));
+        fill_truth(&mut self.truth, t, &vehicle, &self.gates, energy_j, self.suite.dvs_model());
+        let mut buf = self.tx.buffer(Stream::Truth);
+        match serde_json::to_writer(&mut buf, &self.truth) {
+            Ok(()) => {
+                self.tx.send(Stream::Truth, buf);
+            }
+            Err(e) => {
+                let e =
+                    neuronav_protocol::ProtocolError::Json { message_type: "Truth", detail: e.to_string() };
+                self.encode_failed(Stream::Truth, buf, &e);
+            }
+        }
+    }
+
+    fn send_health(&mut self, t_us: u64) {
+        let counters = self.tx.counters().clone();
+        let mut map = counters.snapshot();
+        let s = self.suite.stats();
+        map.insert("sensor_dvs_renders".to_owned(), s.dvs_renders);
+        map.insert("sensor_events".to_owned(), s.events);
+        map.insert("sensor_batches".to_owned(), s.batches);
+        map.insert("sensor_depth_frames".to_owned(), s.depth_frames);
+        let dropped = counters.dropped_total();
+        let health = Health {
+            t_us,
+            node: "sim".to_owned(),
+            uptime_s: self.status.uptime_s(),
+            counters: map,
+            status: if dropped == 0 {
+                "ok".to_owned()
+            } else {
+                format!("degraded: {dropped} messages dropped")
+            },
+        };
+        let mut buf = self.tx.buffer(Stream::Health);
+        match serde_json::to_writer(&mut buf, &health) {
+            Ok(()) => {
+                self.tx.send(Stream::Health, buf);
+            }
+            Err(e) => {
+                let e =
+                    neuronav_protocol::ProtocolError::Json { message_type: "Health", detail: e.to_string() };
+                self.encode_failed(Stream::Health, buf, &e);
+            }
+        }
+    }
+}
+
+impl StepObserver for SensorPublisher {
+    fn on_step(&mut self, sim: &Sim) {
+        self.publish_step(sim.time_us(), sim.state(), sim.world(), sim.vehicle().energy_j(), || {
+            let st = sim.autopilot().status();
+            format!("{} {}", st.mode, if st.armed { "armed" } else { "disarmed" })
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::mpsc::Receiver;
+
+    use neuronav_protocol::depth::DepthImageView;
+    use neuronav_protocol::events::EventBatchView;
+    use neuronav_protocol::monitor::{self, Health, Truth};
+
+    use super::*;
+    use crate::world::{GateConfig, WorldConfig};
+
+    #[test]
+    fn the_sensors_section_is_typed_and_validated() {
+        let base = "name = \"s\"\nseed = 1\n";
+        let sc = |extra: &str| Scenario::from_toml_str(&format!("{base}{extra}")).unwrap();
+        assert_eq!(sensors_config(&sc("")).unwrap(), SensorsConfig::default());
+        let c = sensors_config(&sc("[sensors.depth]\nrate_hz = 15.0\n")).unwrap();
+        assert_eq!(c.depth.rate_hz, 15.0);
+        let e = sensors_config(&sc("[sensors.dvs]\nbatch_span_uss = 5\n")).unwrap_err();
+        assert!(e.to_string().contains("batch_span_uss"), "{e}");
+        let e = sensors_config(&sc("[sensors.dvs]\nbatch_span_us = 0\n")).unwrap_err();
+        assert!(e.to_string().contains("batch_span_us"), "{e}");
+    }
+
+    fn drain(rx: &Receiver<Vec<u8>>) -> Vec<Vec<u8>> {
+        rx.try_iter().collect()
+    }
+
+    /// 100 ms of a moving gate seen by a camera standing still: every queued message decodes
+    /// with the protocol crate, batches tile time, truth follows every batch.
+    #[test]
+    fn every_queued_message_decodes_with_the_protocol_crate() {
+        let cfg = ZenohConfig { health_period_s: 0.05, depth_queue: 8, ..ZenohConfig::default() };
+        let counters = Arc::new(Counters::default());
+        let (tx, ends) = super::super::session::queues(&cfg, counters.clone());
+        let status = Arc::new(StatusBoard::new_for_tests());
+        let suite = SensorSuite::new(&SensorsConfig::default(), 3).unwrap();
+        let mut p = SensorPublisher::new(suite, tx, status.clone(), &cfg);
+        let mut gate = GateConfig::at_depth(3.0);
+        gate.speed_m_s = 4.0;
+        gate.center_height_m = 1.5;
+        let mut world = World::new(&WorldConfig { gates: vec![gate], ..WorldConfig::default() }).unwrap();
+        let state = VehicleState::at_rest(nalgebra::Vector3::new(0.0, 0.0, -1.5));
+        for k in 0..=100u64 {
+            let t_us = k * 1000;
+            world.advance_to(t_us as f64 * 1e-6);
+            p.publish_step(t_us, &state, &world, 0.0, || "test".to_owned());
+        }
+        let get = |s: Stream| drain(&ends[s.index()].0);
+        let (dvs, depth, truth, health) =
+            (get(Stream::Dvs), get(Stream::Depth), get(Stream::Truth), get(Stream::Health));
+        assert_eq!(dvs.len(), 100, "one batch per ms");
+        let mut events = 0;
+        for (i, b) in dvs.iter().enumerate() {
+            let v = EventBatchView::parse(b).unwrap();
+            assert_eq!((v.header().seq, v.header().t_start_us), (i as u32, i as u64 * 1000));
+            events += v.len();
+        }
+        assert!(events > 100, "the moving gate must produce events, got {events}");
+        assert_eq!(depth.len(), 4, "30 Hz over 0..=100 ms: t = 0, 33, 67, 100 ms");
+        for d in &depth {
+            DepthImageView::parse(d).unwrap();
+        }
+        assert_eq!(truth.len(), dvs.len());
+        for (i, t) in truth.iter().enumerate() {
+            let t: Truth = monitor::from_json(t).unwrap();
+            assert_eq!(t.t_us, (i as u64 + 1) * 1000, "truth at the end of each batch");
+            let b = t.gates[0].bbox_px.expect("gate in view");
+            assert!(b.x_min >= 0.0 && b.x_max <= 346.0 && b.y_min >= 0.0 && b.y_max <= 260.0);
+        }
+        let h: Vec<Health> = health.iter().map(|h| monitor::from_json(h).unwrap()).collect();
+        assert_eq!(h.iter().map(|h| h.t_us).collect::<Vec<_>>(), [0, 50_000, 100_000]);
+        assert_eq!(h[2].counters["dvs_queue_full"], 0);
+        assert!(h[2].counters["sensor_events"] > 0);
+        assert_eq!(status.status(&cfg.vehicle().unwrap()).mode, "test");
+    }
+}

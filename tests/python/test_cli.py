@@ -1,0 +1,62 @@
+"""The `neuronav-sim` command line: help, version, and clear errors for bad input."""
+
+from __future__ import annotations
+
+import subprocess
+
+from conftest import BINARY, DEFAULT_SCENARIO, REPO
+
+TIMEOUT_S = 20
+
+
+def run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [str(BINARY), *args], capture_output=True, text=True, timeout=TIMEOUT_S, stdin=subprocess.DEVNULL
+    )
+
+
+def test_help_and_version():
+    r = run("--help")
+    assert r.returncode == 0 and "run" in r.stdout
+    r = run("run", "--help")
+    assert r.returncode == 0
+    for flag in ("--scenario", "--config", "--clock", "--gcs-port", "--api-port"):
+        assert flag in r.stdout
+    r = run("--version")
+    assert r.returncode == 0 and r.stdout.startswith("neuronav-sim ")
+
+
+def test_bad_inputs_fail_with_a_reason(tmp_path):
+    r = run("run", "--scenario", str(tmp_path / "missing.toml"))
+    assert r.returncode != 0 and "missing.toml" in r.stderr
+    bad = tmp_path / "bad.toml"
+    bad.write_text("bogus = 1\n")
+    r = run("run", "--scenario", str(DEFAULT_SCENARIO), "--config", str(bad))
+    assert r.returncode != 0 and "bogus" in r.stderr
+    r = run("run", "--scenario", str(DEFAULT_SCENARIO), "--clock", "warp")
+    assert r.returncode != 0 and "clock" in r.stderr
+
+
+def test_shipped_default_config_is_accepted(tmp_path):
+    # Parsing is unit-tested in Rust; here the binary must take it (ports overridden to 0
+    # so that the run cannot collide with anything) and stop on SIGTERM.
+    cfg = REPO / "deploy" / "neuronav-sim.toml"
+    proc = subprocess.Popen(
+        [str(BINARY), "run", "--scenario", str(DEFAULT_SCENARIO), "--config", str(cfg),
+         "--gcs-port", "0", "--api-port", "0", "--gcs-remote", "127.0.0.1:9", "--api-remote", "127.0.0.1:9"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
+    )
+    try:
+        out = ""
+        for line in proc.stdout:
+            out += line
+            if "simulation running" in line:
+                break
+        proc.terminate()
+        out += proc.communicate(timeout=TIMEOUT_S)[0]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=TIMEOUT_S)
+    assert proc.returncode == 0, out
+    assert "stopped" in out

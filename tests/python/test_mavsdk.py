@@ -1,0 +1,106 @@
+"""MAVSDK 4.1.0 (the native binding, asyncio API) flying the real neuronav-sim process.
+
+This is the path a MAVSDK user takes against a PX4 SITL: connect on the API link, wait for
+the autopilot, check health, arm, take off, fly offboard velocity setpoints, stop, land.
+Real time only: MAVSDK's timeouts and retries assume it.
+"""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.offboard import OffboardAsync, VelocityNedYaw
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+STEP_S = 0.1
+
+
+async def until(what: str, check, timeout_s: float):
+    """Polls the async predicate `check` until it holds; fails after `timeout_s`."""
+    deadline = asyncio.get_running_loop().time() + timeout_s
+    last = None
+    while asyncio.get_running_loop().time() < deadline:
+        last = await check()
+        if last:
+            return last
+        await asyncio.sleep(STEP_S)
+    raise AssertionError(f"{what} not reached within {timeout_s} s (last: {last!r})")
+
+
+async def position(telemetry):
+    return (await telemetry.position_velocity_ned()).position
+
+
+async def flight(api_port: int):
+    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(config) as mavsdk:
+        await mavsdk.add_any_connection(f"udpin://0.0.0.0:{api_port}")
+        system = await mavsdk.first_autopilot(timeout_s=10)
+        assert system is not None, "MAVSDK found no autopilot"
+        telemetry = TelemetryAsync(system)
+        action = ActionAsync(system)
+        offboard = OffboardAsync(system)
+
+        await until("health_all_ok", telemetry.health_all_ok, 15)
+        health = await telemetry.health()
+        assert health.is_armable
+        assert health.is_home_position_ok
+        assert not await telemetry.armed()
+        takeoff_alt = await action.get_takeoff_altitude()
+        assert takeoff_alt > 0.5
+
+        await action.arm()
+        await until("armed", telemetry.armed, 5)
+        await action.takeoff()
+        await until("in_air", telemetry.in_air, 10)
+
+        async def at_takeoff_alt():
+            return abs(-(await position(telemetry)).down_m - takeoff_alt) < 0.2
+
+        await until("takeoff altitude", at_takeoff_alt, 25)
+        start = await position(telemetry)
+
+        # PX4 wants setpoints streaming before offboard.start(); MAVSDK repeats the last
+        # one at 20 Hz, so give it more than the autopilot's 1 s of stream first.
+        await offboard.set_velocity_ned(VelocityNedYaw(0.0, 1.0, 0.0, 0.0))
+        await asyncio.sleep(1.5)
+        await offboard.start()
+        assert await offboard.is_active()
+
+        async def moved_east():
+            p = await position(telemetry)
+            return p.east_m - start.east_m > 2.0
+
+        await until("2 m east at 1 m/s", moved_east, 6)
+        vel = (await telemetry.position_velocity_ned()).velocity
+        assert vel.east_m_s == pytest.approx(1.0, abs=0.2)
+        assert abs(vel.north_m_s) < 0.2
+        p = await position(telemetry)
+        assert p.down_m == pytest.approx(start.down_m, abs=0.3), "altitude held"
+        mode = await telemetry.flight_mode()
+        assert mode.name == "OFFBOARD"
+
+        await offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
+        await asyncio.sleep(1.0)
+        await offboard.stop()
+
+        async def in_hold():
+            return (await telemetry.flight_mode()).name == "HOLD"
+
+        await until("Hold after offboard.stop()", in_hold, 5)
+
+        await action.land()
+
+        async def landed_and_disarmed():
+            return not await telemetry.in_air() and not await telemetry.armed()
+
+        await until("landed and disarmed", landed_and_disarmed, 25)
+        battery = await telemetry.battery()
+        assert battery.voltage_v > 5.0
+
+
+def test_mavsdk_offboard_flight(sim):
+    asyncio.run(asyncio.wait_for(flight(sim.api_port), timeout=120))
