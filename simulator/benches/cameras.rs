@@ -5,8 +5,11 @@
 //! background moves, so every DVS sample is a full render).
 //!
 //! Run: `cargo bench -p neuronav-sim --bench cameras` (one core; prints a table). Set
-//! `CAMERAS_BENCH_SECONDS` to change the simulated duration per row (default 2) and
-//! `CAMERAS_BENCH_FILTER` (e.g. `davis346 hover`) to run only matching rows.
+//! `CAMERAS_BENCH_SECONDS` to change the simulated duration of the hover rows (default 1;
+//! the forward-flight rows run a fifth of it) and
+//! `CAMERAS_BENCH_FILTER` (e.g. `davis346 hover`) to run only matching rows; set
+//! `CAMERAS_BENCH_LAZY=1` to render only as often as the image motion needs
+//! (`render.sample_at_batch_end = false`) instead of also at every 1 ms batch end.
 
 #![allow(clippy::print_stdout)]
 
@@ -65,7 +68,8 @@ struct Row {
 }
 
 fn run(preset: &'static str, forward_m_s: f64, seconds: f64, scenario: &Scenario) -> Row {
-    let cfg = SensorsConfig::preset(preset).expect("preset");
+    let mut cfg = SensorsConfig::preset(preset).expect("preset");
+    cfg.dvs.render.sample_at_batch_end = std::env::var("CAMERAS_BENCH_LAZY").is_err();
     let mut sim = airborne(scenario);
     let mut suite = SensorSuite::new(&cfg, 1).expect("suite");
     let mut out = SensorOutputs::default();
@@ -115,7 +119,7 @@ fn main() {
     let seconds: f64 = std::env::var("CAMERAS_BENCH_SECONDS")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(if smoke { 0.05 } else { 2.0 });
+        .unwrap_or(if smoke { 0.05 } else { 1.0 });
     let scenario = Scenario::from_toml_str(SCENARIO).expect("bench scenario");
     println!(
         "\n{:<9} {:<10} {:>6} {:>8} {:>8} {:>7} {:>10} {:>9} {:>8} {:>11} {:>10} {:>6}",
@@ -140,9 +144,10 @@ fn main() {
         if !name.contains(filter.as_str()) {
             continue;
         }
-        let r = &run(preset, forward, seconds, &scenario);
+        // Forward flight re-renders every pixel at every sample: a fifth of the duration.
+        let r = &run(preset, forward, if forward > 0.0 { seconds / 5.0 } else { seconds }, &scenario);
         println!(
-            "{:<9} {:<10} {:>6.2} {:>8.3} {:>7.1}x {:>6.1}% {:>10} {:>9.3} {:>8.2} {:>11.0} {:>10} {:>6}",
+            "{:<9} {:<10} {:>6.2} {:>8.3} {:>7.2}x {:>6.1}% {:>10} {:>9.3} {:>8.2} {:>11.0} {:>10} {:>6}",
             r.preset,
             r.motion,
             r.sim_s,

@@ -132,20 +132,29 @@ const NEVER: i64 = i64::MIN / 2;
 /// 1 % of the default threshold).
 const SETTLED: f32 = 2e-3;
 
+/// One pixel: reference and last (low-passed) log intensity, thresholds, last event time and
+/// a visit stamp.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct PixelState {
+    l_ref: f32,
+    l_mem: f32,
+    c_on: f32,
+    c_off: f32,
+    last_ev_us: i64,
+    stamp: u32,
+}
+
 /// The pixel array's state.
 #[derive(Debug, Clone)]
 pub struct DvsEmulator {
     cfg: DvsConfig,
     width: u32,
     height: u32,
-    l_ref: Vec<f32>,
-    l_mem: Vec<f32>,
-    c_on: Vec<f32>,
-    c_off: Vec<f32>,
-    last_ev_us: Vec<i64>,
+    /// Per-pixel state, one cache line for two pixels (the hot loop touches pixels in
+    /// scattered order, so keeping a pixel's fields together matters).
+    px: Vec<PixelState>,
     active: Vec<u32>,
     work: Vec<u32>,
-    stamp: Vec<u32>,
     stamp_id: u32,
     rng: ChaCha8Rng,
     t_last_us: Option<u64>,
@@ -175,18 +184,25 @@ impl DvsEmulator {
         };
         let c_on = draw(cfg.threshold_on);
         let c_off = draw(cfg.threshold_off);
+        let px = c_on
+            .iter()
+            .zip(&c_off)
+            .map(|(&c_on, &c_off)| PixelState {
+                l_ref: 0.0,
+                l_mem: 0.0,
+                c_on,
+                c_off,
+                last_ev_us: NEVER,
+                stamp: 0,
+            })
+            .collect();
         DvsEmulator {
             cfg,
             width,
             height,
-            l_ref: vec![0.0; n],
-            l_mem: vec![0.0; n],
-            c_on,
-            c_off,
-            last_ev_us: vec![NEVER; n],
+            px,
             active: Vec::new(),
             work: Vec::new(),
-            stamp: vec![0; n],
             stamp_id: 0,
             rng,
             t_last_us: None,
@@ -207,7 +223,7 @@ impl DvsEmulator {
     /// Per-pixel thresholds `(C_on, C_off)` at `(x, y)`.
     pub fn thresholds(&self, x: u32, y: u32) -> (f32, f32) {
         let i = (y * self.width + x) as usize;
-        (self.c_on[i], self.c_off[i])
+        (self.px[i].c_on, self.px[i].c_off)
     }
 
     /// Takes the render sample `frame` at `t_us` and appends the events of the interval since
@@ -216,8 +232,10 @@ impl DvsEmulator {
     pub fn process(&mut self, t_us: u64, frame: &Frame, changed: Changed<'_>, out: &mut Vec<RawEvent>) {
         assert_eq!((frame.width, frame.height), (self.width, self.height), "frame size");
         let Some(t0) = self.t_last_us else {
-            self.l_ref.copy_from_slice(&frame.log_i);
-            self.l_mem.copy_from_slice(&frame.log_i);
+            for (p, &l) in self.px.iter_mut().zip(&frame.log_i) {
+                p.l_ref = l;
+                p.l_mem = l;
+            }
             self.t_last_us = Some(t_us);
             return;
         };
@@ -240,29 +258,29 @@ impl DvsEmulator {
         match changed {
             Changed::All => {
                 self.active.clear();
-                for i in 0..self.l_ref.len() {
-                    self.pixel(i, t0, dt_us, frame, lowpass, k_lp, alpha_const, out);
+                for i in 0..self.px.len() {
+                    self.pixel(i, t0, dt_us, frame, lowpass, alpha_const, out);
                 }
-                self.stats.pixels_processed += self.l_ref.len() as u64;
+                self.stats.pixels_processed += self.px.len() as u64;
             }
             Changed::Some(list) => {
                 self.stamp_id = self.stamp_id.wrapping_add(1);
                 if self.stamp_id == 0 {
-                    self.stamp.fill(0);
+                    self.px.iter_mut().for_each(|p| p.stamp = 0);
                     self.stamp_id = 1;
                 }
                 let id = self.stamp_id;
                 let mut work = std::mem::take(&mut self.work);
                 work.clear();
                 for &p in list.iter().chain(self.active.iter()) {
-                    if self.stamp[p as usize] != id {
-                        self.stamp[p as usize] = id;
+                    if self.px[p as usize].stamp != id {
+                        self.px[p as usize].stamp = id;
                         work.push(p);
                     }
                 }
                 self.active.clear();
                 for &p in &work {
-                    self.pixel(p as usize, t0, dt_us, frame, lowpass, k_lp, alpha_const, out);
+                    self.pixel(p as usize, t0, dt_us, frame, lowpass, alpha_const, out);
                 }
                 self.stats.pixels_processed += work.len() as u64;
                 self.work = work;
@@ -280,12 +298,11 @@ impl DvsEmulator {
         dt_us: u64,
         frame: &Frame,
         lowpass: bool,
-        k_lp: f32,
         alpha_const: f32,
         out: &mut Vec<RawEvent>,
     ) {
         let input = frame.log_i[i];
-        let x0 = self.l_mem[i];
+        let x0 = self.px[i].l_mem;
         let x1 = if lowpass {
             let alpha = if self.cfg.lowpass_intensity_dependent {
                 // Table lookup with linear interpolation (|error| < 1e-5 of the exact gain).
@@ -306,9 +323,11 @@ impl DvsEmulator {
         } else {
             input
         };
-        self.l_mem[i] = x1;
-        let diff = x1 - self.l_ref[i];
-        let (c, on) = if diff > 0.0 { (self.c_on[i], true) } else { (self.c_off[i], false) };
+        let refractory_us = self.cfg.refractory_us as i64;
+        let st = &mut self.px[i];
+        st.l_mem = x1;
+        let diff = x1 - st.l_ref;
+        let (c, on) = if diff > 0.0 { (st.c_on, true) } else { (st.c_off, false) };
         if diff.abs() < c {
             return;
         }
@@ -317,22 +336,22 @@ impl DvsEmulator {
         let span = x1 - x0;
         let (x, y) = ((i % self.width as usize) as u16, (i / self.width as usize) as u16);
         for _ in 0..n {
-            let level = self.l_ref[i] + sign * c;
+            let level = st.l_ref + sign * c;
             let frac = if span.abs() > 1e-12 { ((level - x0) / span).clamp(0.0, 1.0) } else { 1.0 };
             let t = t0 + (frac as f64 * dt_us as f64).round() as u64;
-            if (t as i64) - self.last_ev_us[i] < self.cfg.refractory_us as i64 {
+            if (t as i64) - st.last_ev_us < refractory_us {
                 self.stats.refractory_suppressed += 1;
                 break;
             }
-            self.last_ev_us[i] = t as i64;
-            self.l_ref[i] = level;
+            st.last_ev_us = t as i64;
+            st.l_ref = level;
             self.stats.signal_events += 1;
             out.push(RawEvent { t_us: t, x, y, on });
         }
     }
 
     fn noise(&mut self, t0: u64, dt_us: u64, frame: &Frame, out: &mut Vec<RawEvent>) {
-        let n_px = self.l_ref.len() as f64;
+        let n_px = self.px.len() as f64;
         let dt_s = dt_us as f64 * 1e-6;
         for (rate, leak) in [(self.cfg.shot_noise_rate_hz, false), (self.cfg.leak_rate_hz, true)] {
             let lambda = rate * n_px * dt_s;
@@ -341,7 +360,7 @@ impl DvsEmulator {
             }
             let count = Poisson::new(lambda).map(|p| p.sample(&mut self.rng) as u64).unwrap_or(0);
             for _ in 0..count {
-                let i = self.rng.random_range(0..self.l_ref.len());
+                let i = self.rng.random_range(0..self.px.len());
                 let t = t0 + self.rng.random_range(0..dt_us);
                 let on = leak || self.rng.random_bool(0.5);
                 if !leak {
@@ -351,13 +370,12 @@ impl DvsEmulator {
                         continue;
                     }
                 }
-                if (t as i64) - self.last_ev_us[i] < self.cfg.refractory_us as i64
-                    && (t as i64) >= self.last_ev_us[i]
-                {
+                let last = self.px[i].last_ev_us;
+                if (t as i64) - last < self.cfg.refractory_us as i64 && (t as i64) >= last {
                     self.stats.refractory_suppressed += 1;
                     continue;
                 }
-                self.last_ev_us[i] = self.last_ev_us[i].max(t as i64);
+                self.px[i].last_ev_us = last.max(t as i64);
                 self.stats.noise_events += 1;
                 let w = self.width as usize;
                 out.push(RawEvent { t_us: t, x: (i % w) as u16, y: (i / w) as u16, on });

@@ -30,6 +30,10 @@ pub struct RenderRateConfig {
     pub max_px_per_step: f64,
     /// Camera motion below which the cached background is reused, px (default 0.02).
     pub bg_tolerance_px: f64,
+    /// Also sample at every event-batch end, so each batch is released by the physics step
+    /// that completes it (default true). With false, a slow scene is sampled less often than
+    /// batches are cut and a batch comes out up to one render interval late (cheaper).
+    pub sample_at_batch_end: bool,
 }
 
 impl Default for RenderRateConfig {
@@ -39,6 +43,7 @@ impl Default for RenderRateConfig {
             max_rate_hz: 10_000.0,
             max_px_per_step: 1.0,
             bg_tolerance_px: 0.02,
+            sample_at_batch_end: true,
         }
     }
 }

@@ -236,28 +236,34 @@ impl Renderer {
             let row = c2 + c1 * yn;
             for (i, &xn) in self.xn.iter().enumerate() {
                 let d = row + c0 * xn;
+                // Nearest surface first (floor = None, wall k = Some((k, axis, sign))), then
+                // texture and shade only that one.
                 let mut best_t = f64::INFINITY;
-                let mut value = sky_log as f64;
-                // Floor (down = floor_down_m), seen from above.
+                let mut best: Option<Option<(usize, usize, f64)>> = None;
                 if d.z > 1e-12 && o.z < scene.floor_down_m {
-                    let t = (scene.floor_down_m - o.z) / d.z;
-                    best_t = t;
-                    if !self.depth_only {
-                        let p = o + d * t;
-                        let foot = t * d.norm_squared() / (fx * d.z);
-                        let alb = texture::albedo(scene.floor_texture_seed, p.x, p.y, foot);
-                        value = (alb * floor_shade).ln();
-                    }
+                    best_t = (scene.floor_down_m - o.z) / d.z;
+                    best = Some(None);
                 }
-                for wall in &scene.walls {
-                    if let Some((t, axis, sign)) = ray_box(o, &d, &wall.aabb.min_ned, &wall.aabb.max_ned)
+                let inv_d = Vector3::new(1.0 / d.x, 1.0 / d.y, 1.0 / d.z);
+                for (k, wall) in scene.walls.iter().enumerate() {
+                    if let Some((t, axis, sign)) = ray_box(o, &inv_d, &wall.aabb.min_ned, &wall.aabb.max_ned)
                         && t < best_t
                     {
                         best_t = t;
-                        if self.depth_only {
-                            continue;
-                        }
-                        let p = o + d * t;
+                        best = Some(Some((k, axis, sign)));
+                    }
+                }
+                let value = match best {
+                    _ if self.depth_only => 0.0,
+                    None => sky_log as f64,
+                    Some(None) => {
+                        let p = o + d * best_t;
+                        let foot = best_t * d.norm_squared() / (fx * d.z);
+                        ((texture::albedo(scene.floor_texture_seed, p.x, p.y, foot) * floor_shade) as f32)
+                            .ln() as f64
+                    }
+                    Some(Some((k, axis, sign))) => {
+                        let p = o + d * best_t;
                         let (s, tt) = match axis {
                             0 => (p.y, p.z),
                             1 => (p.x, p.z),
@@ -266,12 +272,11 @@ impl Renderer {
                         let mut n = Vector3::zeros();
                         n[axis] = sign;
                         let cos = (d[axis] * sign).abs() / d.norm();
-                        let foot = t * d.norm() / (fx * cos.max(1e-3));
-                        let alb = texture::albedo(wall.texture_seed, s, tt, foot);
-                        let shade = light.ambient + light.diffuse * n.dot(&l).max(0.0);
-                        value = (alb * shade).ln();
+                        let foot = best_t * d.norm() / (fx * cos.max(1e-3));
+                        let alb = texture::albedo(scene.walls[k].texture_seed, s, tt, foot);
+                        ((alb * (light.ambient + light.diffuse * n.dot(&l).max(0.0))) as f32).ln() as f64
                     }
-                }
+                };
                 let idx = j * w + i;
                 self.bg.log_i[idx] = value as f32;
                 self.bg.depth_m[idx] = best_t as f32;
@@ -354,7 +359,8 @@ impl Renderer {
         self.stats.ring_rays += self.candidates.len() as u64;
         for &p in &self.candidates {
             let i = p as usize;
-            let d = dx * self.xn[i % w] + dy * self.yn[i / w] + dz;
+            let (row, col) = (p / w as u32, p % w as u32);
+            let d = dx * self.xn[col as usize] + dy * self.yn[row as usize] + dz;
             let Some(hit) = torus.intersect(&o_l, &d) else { continue };
             if hit.t as f32 >= self.frame.depth_m[i] {
                 continue;
@@ -371,11 +377,12 @@ impl Renderer {
     }
 }
 
-/// Entry of the ray `o + t·d` into a box: `(t, axis of the entry face, outward sign)`.
+/// Entry of the ray `o + t·d` into a box, given `inv_d = 1/d` per component (±∞ for a zero
+/// component): `(t, axis of the entry face, outward sign)`.
 #[inline(always)]
 fn ray_box(
     o: &Vector3<f64>,
-    d: &Vector3<f64>,
+    inv_d: &Vector3<f64>,
     lo: &Vector3<f64>,
     hi: &Vector3<f64>,
 ) -> Option<(f64, usize, f64)> {
@@ -384,23 +391,14 @@ fn ray_box(
     let mut axis = 0;
     let mut sign = 0.0;
     for k in 0..3 {
-        if d[k].abs() < 1e-15 {
-            if o[k] < lo[k] || o[k] > hi[k] {
-                return None;
-            }
-            continue;
-        }
-        let inv = 1.0 / d[k];
-        let (mut t0, mut t1) = ((lo[k] - o[k]) * inv, (hi[k] - o[k]) * inv);
-        let mut s = -1.0;
-        if t0 > t1 {
-            std::mem::swap(&mut t0, &mut t1);
-            s = 1.0;
-        }
+        // With inv_d = ±∞ the slab is all or nothing (NaN from 0·∞ rejects via the compares).
+        let a = (lo[k] - o[k]) * inv_d[k];
+        let b = (hi[k] - o[k]) * inv_d[k];
+        let (t0, t1) = (a.min(b), a.max(b));
         if t0 > t_in {
             t_in = t0;
             axis = k;
-            sign = s;
+            sign = if a > b { 1.0 } else { -1.0 };
         }
         t_out = t_out.min(t1);
     }

@@ -3,11 +3,11 @@
 //! [`SensorSuite::step`] is called once per physics step with the new time, vehicle state and
 //! world. Between the previous call and this one it renders as many DVS samples as the image
 //! motion needs ([`super::rate`]), interpolating the vehicle's pose (linear position, slerped
-//! attitude) and placing the gates exactly at each sample's time. It releases every event
-//! batch the samples so far complete (so a batch can come out up to one render interval
-//! after its end: at most 5 ms at the default 200 Hz floor, 1 ms or less while anything moves
-//! ≥ 1000 px/s) and, when due, a depth image. Pure: no clock, no I/O; the same seed, config
-//! and inputs give the same outputs.
+//! attitude) and placing the gates exactly at each sample's time; by default it also samples
+//! at every batch end, so each event batch is released by the step that completes it (with
+//! `render.sample_at_batch_end = false` a batch can come out up to one render interval late,
+//! at most 5 ms at the 200 Hz floor). When due, it also captures a depth image. Pure: no
+//! clock, no I/O; the same seed, config and inputs give the same outputs.
 
 use nalgebra::{UnitQuaternion, Vector3};
 use neuronav_protocol::depth::DepthImageHeader;
@@ -175,7 +175,11 @@ impl SensorSuite {
                 let s_now = interpolate(&prev_state, state, frac(self.t_render_us));
                 let motion = camera_motion(&self.dvs_model, &s_now);
                 let speed = peak_image_speed_px_s(&self.dvs_model, &motion, &self.scene, h.renderer.frame());
-                let t_next = (self.t_render_us + h.rate.interval_us(speed)).max(t_prev_us);
+                let mut t_next = (self.t_render_us + h.rate.interval_us(speed)).max(t_prev_us);
+                let batch_end = h.batcher.next_start_us() + self.cfg.dvs.batch_span_us as u64;
+                if h.rate.sample_at_batch_end && batch_end > self.t_render_us {
+                    t_next = t_next.min(batch_end);
+                }
                 if t_next > t_us {
                     break;
                 }

@@ -27,10 +27,17 @@ fn hash2(seed: u64, ix: i64, iy: i64) -> f64 {
     (z >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
+/// `x.floor()` without a libm call (exact for |x| < 2^52).
+#[inline(always)]
+fn floor_fast(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t > x { t - 1.0 } else { t }
+}
+
 /// Smooth value noise in `[0, 1]` with unit cells.
 #[inline(always)]
 fn value_noise(seed: u64, x: f64, y: f64) -> f64 {
-    let (fx, fy) = (x.floor(), y.floor());
+    let (fx, fy) = (floor_fast(x), floor_fast(y));
     let (ix, iy) = (fx as i64, fy as i64);
     let (tx, ty) = (x - fx, y - fy);
     let (sx, sy) = (tx * tx * (3.0 - 2.0 * tx), ty * ty * (3.0 - 2.0 * ty));
@@ -63,7 +70,7 @@ pub fn albedo(seed: u64, s: f64, t: f64, footprint_m: f64) -> f64 {
         n += w_fine * 0.4 * (value_noise(seed ^ 0xF1, s / FINE_CELL_M, t / FINE_CELL_M) - 0.5);
     }
     if w_check > 0.0 {
-        let cs = (s / CHECKER_M).floor() as i64 + (t / CHECKER_M).floor() as i64;
+        let cs = floor_fast(s / CHECKER_M) as i64 + floor_fast(t / CHECKER_M) as i64;
         n += w_check * if cs & 1 == 0 { 0.15 } else { -0.15 };
     }
     ALBEDO_MIN + (ALBEDO_MAX - ALBEDO_MIN) * n.clamp(0.0, 1.0)
@@ -87,6 +94,13 @@ mod tests {
         }
         assert!(hi - lo > 0.2, "texture has contrast: {lo}..{hi}");
         assert_ne!(albedo(7, 0.3, 0.4, 0.005), albedo(8, 0.3, 0.4, 0.005), "seed matters");
+    }
+
+    #[test]
+    fn fast_floor_matches_floor() {
+        for x in [-2.5, -2.0, -1e-9, 0.0, 1e-9, 0.999, 1.0, 7.3, -1e12 - 0.5, 3e12 + 0.25] {
+            assert_eq!(floor_fast(x), x.floor(), "{x}");
+        }
     }
 
     #[test]
