@@ -59,6 +59,13 @@ struct RunArgs {
     /// Where the API link sends first (default 127.0.0.1:14540).
     #[arg(long, value_name = "ADDR")]
     api_remote: Option<SocketAddr>,
+    /// Publish the cameras (events, depth), ground truth and health on Zenoh, with the
+    /// config's `[zenoh]` section or, without one, the defaults (peer, tcp/127.0.0.1:7447).
+    #[arg(long)]
+    zenoh: bool,
+    /// Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447 (implies --zenoh).
+    #[arg(long, value_name = "ENDPOINT")]
+    zenoh_listen: Option<String>,
 }
 
 fn main() -> anyhow::Result<()> {
@@ -97,6 +104,12 @@ fn load_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
     if let Some(a) = args.api_remote {
         cfg.mavlink.api.remote = a;
     }
+    if args.zenoh || args.zenoh_listen.is_some() {
+        let z = cfg.zenoh.get_or_insert_with(Default::default);
+        if let Some(endpoint) = &args.zenoh_listen {
+            z.listen = vec![endpoint.clone()];
+        }
+    }
     cfg.validate()?;
     Ok(cfg)
 }
@@ -126,7 +139,7 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
                 Some(publisher)
             }
             None => {
-                info!("no [zenoh] section in the run config: sensors are not published");
+                info!("Zenoh off (no --zenoh, no [zenoh] in the run config): sensors are not published");
                 None
             }
         };

@@ -22,6 +22,7 @@ use serde::{Deserialize, Serialize};
 pub use random::RandomRanges;
 
 use crate::airframe::{Airframe, AirframeError};
+use crate::camera::SensorsConfig;
 use crate::world::scoring::ScoringConfig;
 use crate::world::{GateConfig, RoomConfig, WallConfig, WorldConfig, WorldError};
 
@@ -152,9 +153,10 @@ pub struct Scenario {
     /// parameters). Names are checked against the autopilot's table when a sim is built.
     #[serde(default)]
     pub autopilot: BTreeMap<String, f64>,
-    /// `[sensors]`: cameras' configuration, passed through untouched to the sensor models.
+    /// `[sensors]`: the event and depth cameras (defaults when absent; see
+    /// [`crate::camera::SensorsConfig`]). Checked when the scenario is loaded.
     #[serde(default)]
-    pub sensors: Option<toml::Table>,
+    pub sensors: Option<SensorsConfig>,
     /// Directory of the file this came from, for resolving relative paths.
     #[serde(skip)]
     pub base_dir: Option<PathBuf>,
@@ -217,6 +219,9 @@ impl Scenario {
         }
         self.world_config().validate()?;
         self.scoring.validate()?;
+        if let Some(sensors) = &self.sensors {
+            sensors.validate().map_err(|reason| invalid("sensors", reason))?;
+        }
         let alt = self.start_altitude_m();
         if alt < 0.5 {
             return Err(invalid(

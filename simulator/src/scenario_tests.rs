@@ -107,11 +107,16 @@ fn load_reports_missing_files_and_resolves_airframe_paths() {
 }
 
 #[test]
-fn sensors_table_passes_through() {
-    let s =
-        Scenario::from_toml_str("name = \"x\"\nseed = 1\n[sensors]\n[sensors.dvs]\nwidth = 346\n").unwrap();
-    let sensors = s.sensors.as_ref().unwrap();
-    assert_eq!(sensors["dvs"]["width"].as_integer(), Some(346));
+fn sensors_section_is_typed_and_checked_at_load() {
+    let base = "name = \"x\"\nseed = 1\n";
+    let s = Scenario::from_toml_str(&format!("{base}[sensors.depth]\nrate_hz = 15.0\n")).unwrap();
+    assert_eq!(s.sensors.as_ref().unwrap().depth.rate_hz, 15.0);
+    // A misspelt key is a parse error that names it...
+    let err = Scenario::from_toml_str(&format!("{base}[sensors.dvs]\nwidth = 346\n")).unwrap_err();
+    assert!(err.to_string().contains("width"), "{err}");
+    // ... and an out-of-range value is a validation error that names the field.
+    let err = Scenario::from_toml_str(&format!("{base}[sensors.dvs]\nbatch_span_us = 0\n")).unwrap_err();
+    assert!(err.to_string().contains("batch_span_us"), "{err}");
 }
 
 #[test]

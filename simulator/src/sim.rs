@@ -118,6 +118,8 @@ impl Sim {
     /// Advances one physics step.
     pub fn step(&mut self) {
         let t = self.time_s();
+        // The autopilot sees the pack's state of charge, as PX4's battery_status.
+        self.autopilot.set_battery_remaining(self.vehicle.battery().remaining);
         self.last_motor_command = self.autopilot.update(t, self.vehicle.state(), self.dt_s);
         self.vehicle.step(&self.last_motor_command, self.dt_s);
         self.steps += 1;

@@ -229,3 +229,23 @@ fn landing_after_the_gate_is_safe_and_a_fall_is_a_crash() {
     assert_eq!(c.kind, CollisionKind::Ground);
     assert!(c.speed_m_s > 4.0, "{c:?}");
 }
+
+#[test]
+fn the_autopilot_sees_the_battery_charge() {
+    use crate::autopilot::BatteryWarning;
+    let dir = tempfile::tempdir().unwrap();
+    let airframe = crate::airframe::BEBOP2_TOML.replace("initial_soc = 1.0", "initial_soc = 0.10");
+    assert_ne!(airframe, crate::airframe::BEBOP2_TOML, "the shipped airframe sets initial_soc = 1.0");
+    let path = dir.path().join("low.toml");
+    std::fs::write(&path, airframe).unwrap();
+    let text =
+        format!("name = \"low battery\"\nseed = 1\n[vehicle]\nairframe = {:?}\n", path.display().to_string());
+    let mut sim = Sim::new(&Scenario::from_toml_str(&text).unwrap()).unwrap();
+    sim.run_for(0.01);
+    // 10 % is below PX4's BAT_LOW_THR (15 %): the warning reaches the autopilot...
+    assert_ne!(sim.autopilot().status().battery_warning, BatteryWarning::None);
+    // ... and a full pack gives none.
+    let mut full = Sim::new(&shipped("default")).unwrap();
+    full.run_for(0.01);
+    assert_eq!(full.autopilot().status().battery_warning, BatteryWarning::None);
+}

@@ -70,3 +70,36 @@ fn companion_stops_cleanly_on_ctrl_c() {
     let status = child.interrupt(Duration::from_secs(10)).expect("exits within 10 s of SIGINT");
     assert!(status.success(), "exit status {status:?}");
 }
+
+#[test]
+fn simulator_zenoh_flag_opens_the_endpoint() {
+    let zenoh_port = neuronav_tests::free_tcp_port();
+    let mut cmd = command("neuronav-sim");
+    cmd.args([
+        "run",
+        "--scenario",
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../simulator/scenarios/default.toml"),
+    ])
+    .args([
+        "--gcs-port",
+        "0",
+        "--api-port",
+        "0",
+        "--gcs-remote",
+        "127.0.0.1:9",
+        "--api-remote",
+        "127.0.0.1:9",
+    ])
+    .args(["--zenoh-listen", &format!("tcp/127.0.0.1:{zenoh_port}")])
+    .stdout(std::process::Stdio::null())
+    .stderr(std::process::Stdio::null());
+    let mut child = neuronav_tests::ChildGuard::new(cmd.spawn().unwrap());
+    // Connect and hang up at once: a silent half-open link would hold Zenoh's accept for
+    // its accept timeout (10 s) and delay the shutdown below.
+    let connected = neuronav_tests::wait_for(Duration::from_secs(20), || {
+        std::net::TcpStream::connect(("127.0.0.1", zenoh_port)).ok().map(drop)
+    });
+    assert!(connected.is_some(), "nothing listens on the --zenoh-listen endpoint");
+    let status = child.interrupt(Duration::from_secs(10)).expect("exits within 10 s of SIGINT");
+    assert!(status.success(), "exit status {status:?}");
+}

@@ -29,10 +29,7 @@ const STATUS_PERIOD_US: u64 = 50_000;
 
 /// The `[sensors]` section of a scenario (defaults when absent), validated.
 pub fn sensors_config(scenario: &Scenario) -> Result<SensorsConfig, SensorError> {
-    let cfg = match &scenario.sensors {
-        None => SensorsConfig::default(),
-        Some(t) => t.clone().try_into().map_err(|e: toml::de::Error| SensorError::Config(e.to_string()))?,
-    };
+    let cfg = scenario.sensors.clone().unwrap_or_default();
     cfg.validate().map_err(SensorError::Config)?;
     Ok(cfg)
 }
@@ -223,10 +220,8 @@ mod tests {
         assert_eq!(sensors_config(&sc("")).unwrap(), SensorsConfig::default());
         let c = sensors_config(&sc("[sensors.depth]\nrate_hz = 15.0\n")).unwrap();
         assert_eq!(c.depth.rate_hz, 15.0);
-        let e = sensors_config(&sc("[sensors.dvs]\nbatch_span_uss = 5\n")).unwrap_err();
-        assert!(e.to_string().contains("batch_span_uss"), "{e}");
-        let e = sensors_config(&sc("[sensors.dvs]\nbatch_span_us = 0\n")).unwrap_err();
-        assert!(e.to_string().contains("batch_span_us"), "{e}");
+        // Bad sections are rejected when the scenario loads (see `scenario_tests`).
+        assert!(Scenario::from_toml_str(&format!("{base}[sensors.dvs]\nbatch_span_us = 0\n")).is_err());
     }
 
     fn drain(rx: &Receiver<Vec<u8>>) -> Vec<Vec<u8>> {
