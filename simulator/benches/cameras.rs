@@ -36,6 +36,13 @@ half_range_m = 2.0
 [room]
 "#;
 
+/// CPU time this thread has run, s (Linux scheduler statistics); `None` elsewhere. On a
+/// loaded machine wall-clock time includes waiting for a core, CPU time does not.
+fn thread_cpu_s() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    Some(text.split_whitespace().next()?.parse::<f64>().ok()? * 1e-9)
+}
+
 fn vel_sp(v: Vector3<f64>) -> OffboardSetpoint {
     OffboardSetpoint { vel_ned: Some(v), yaw_rad: Some(0.0), ..OffboardSetpoint::default() }
 }
@@ -59,11 +66,13 @@ struct Row {
     sim_s: f64,
     physics_s: f64,
     total_s: f64,
+    cpu_s: Option<f64>,
     events: u64,
     full: u64,
     incremental: u64,
     renders: u64,
     ring_rays: u64,
+    dvs_pixels: u64,
     depth_frames: u64,
 }
 
@@ -84,6 +93,7 @@ fn run(preset: &'static str, forward_m_s: f64, seconds: f64, scenario: &Scenario
     let steps = (seconds / sim.dt_s()).round() as u64;
     let mut physics = std::time::Duration::ZERO;
     let mut events = 0u64;
+    let cpu0 = thread_cpu_s();
     let t0 = Instant::now();
     for k in 0..steps {
         let p0 = Instant::now();
@@ -97,6 +107,7 @@ fn run(preset: &'static str, forward_m_s: f64, seconds: f64, scenario: &Scenario
         std::hint::black_box(&out.depth);
     }
     let total = t0.elapsed().as_secs_f64();
+    let cpu_s = thread_cpu_s().zip(cpu0).map(|(b, a)| b - a);
     let after = suite.stats();
     Row {
         preset,
@@ -104,11 +115,13 @@ fn run(preset: &'static str, forward_m_s: f64, seconds: f64, scenario: &Scenario
         sim_s: steps as f64 * sim.dt_s(),
         physics_s: physics.as_secs_f64(),
         total_s: total,
+        cpu_s,
         events,
         full: after.render.full_renders - before.render.full_renders,
         incremental: after.render.incremental_renders - before.render.incremental_renders,
         renders: after.dvs_renders - before.dvs_renders,
         ring_rays: after.render.ring_rays - before.render.ring_rays,
+        dvs_pixels: after.dvs.pixels_processed - before.dvs.pixels_processed,
         depth_frames: after.depth_frames - before.depth_frames,
     }
 }
@@ -122,12 +135,13 @@ fn main() {
         .unwrap_or(if smoke { 0.05 } else { 1.0 });
     let scenario = Scenario::from_toml_str(SCENARIO).expect("bench scenario");
     println!(
-        "\n{:<9} {:<10} {:>6} {:>8} {:>8} {:>7} {:>10} {:>9} {:>8} {:>11} {:>10} {:>6}",
+        "\n{:<9} {:<10} {:>6} {:>8} {:>8} {:>8} {:>7} {:>10} {:>9} {:>8} {:>11} {:>10} {:>6}",
         "preset",
         "motion",
         "sim_s",
         "wall_s",
         "RTF",
+        "RTF_cpu",
         "phys_%",
         "events",
         "Mev/s_sim",
@@ -147,12 +161,13 @@ fn main() {
         // Forward flight re-renders every pixel at every sample: a fifth of the duration.
         let r = &run(preset, forward, if forward > 0.0 { seconds / 5.0 } else { seconds }, &scenario);
         println!(
-            "{:<9} {:<10} {:>6.2} {:>8.3} {:>7.2}x {:>6.1}% {:>10} {:>9.3} {:>8.2} {:>11.0} {:>10} {:>6}",
+            "{:<9} {:<10} {:>6.2} {:>8.3} {:>7.2}x {:>7.2}x {:>6.1}% {:>10} {:>9.3} {:>8.2} {:>11.0} {:>10} {:>6}",
             r.preset,
             r.motion,
             r.sim_s,
             r.total_s,
             r.sim_s / r.total_s,
+            r.sim_s / r.cpu_s.unwrap_or(r.total_s),
             100.0 * r.physics_s / r.total_s,
             r.events,
             r.events as f64 / r.sim_s / 1e6,
@@ -161,8 +176,15 @@ fn main() {
             format!("{}/{}", r.full, r.incremental),
             r.depth_frames,
         );
-        println!("          ring rays per render: {:.0}", r.ring_rays as f64 / r.renders.max(1) as f64);
+        println!(
+            "          per render: {:.0} ring rays, {:.0} DVS pixel updates",
+            r.ring_rays as f64 / r.renders.max(1) as f64,
+            r.dvs_pixels as f64 / r.renders.max(1) as f64
+        );
     }
-    println!("\nRTF = simulated seconds per wall-clock second (one core); Mev/s_sim = events per simulated");
-    println!("second (sensor output rate), Mev/s = events generated per wall-clock second.");
+    println!("\nRTF = simulated seconds per wall-clock second (one core), RTF_cpu = per second of this");
+    println!("thread's CPU time (the same on an idle machine; lower wall RTF means it waited for a core);");
+    println!(
+        "Mev/s_sim = events per simulated second (sensor output rate), Mev/s = events generated per wall-clock second."
+    );
 }

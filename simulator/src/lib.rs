@@ -5,6 +5,38 @@
 //! gates, an event camera and a depth camera. The pure cores (`vehicle`, `autopilot`,
 //! `world`, `camera`, `sim`) take time as an argument and do no I/O; the shells
 //! (`mavlink`, `zenoh_pub`, `clock`, the `neuronav-sim` binary) put them on the wire.
+//!
+//! # Using it headless
+//!
+//! ```no_run
+//! use neuronav_sim::autopilot::{AutopilotCommand, OffboardSetpoint};
+//! use neuronav_sim::scenario::Scenario;
+//! use neuronav_sim::sim::Sim;
+//!
+//! let scenario = Scenario::load("simulator/scenarios/default.toml").unwrap();
+//! let mut sim = Sim::new(&scenario).unwrap();
+//! sim.command(AutopilotCommand::Arm { force: false });
+//! sim.command(AutopilotCommand::Takeoff { altitude_m: None });
+//! sim.run_for(8.0);
+//! println!("{:?} after {} s, {:.1} J", sim.state().pos_ned, sim.time_s(), sim.vehicle().energy_j());
+//! # let _ = OffboardSetpoint::default();
+//! ```
+//!
+//! `Sim` is `Send` and allocation-free per step, so sweeps run one simulation per thread.
+//!
+//! # Performance
+//!
+//! Measured on the 2-core development VM (AMD EPYC, one core per benchmark, other builds
+//! running, so read them as lower bounds); rerun with `cargo bench -p neuronav-sim --bench
+//! <name>`:
+//!
+//! | bench | what | figure |
+//! |---|---|---|
+//! | `physics` | vehicle steps (rigid body, 4 rotors, motor electrics, battery) | 517 k steps/s |
+//! | `autopilot` | one cascaded-control update | 1.65 M updates/s |
+//! | `sim` | whole headless step (autopilot, physics, world, scoring), offboard flight | 375 k steps/s, real-time factor ≈ 375 at 1 kHz |
+//! | `neuronav-sim run --clock afap` | the same with both MAVLink links streaming | real-time factor ≈ 168 |
+//! | `cameras` | physics + DVS + depth, see [`camera`] | see [`camera`] |
 
 pub mod airframe;
 pub mod autopilot;

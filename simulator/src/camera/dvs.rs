@@ -132,8 +132,7 @@ const NEVER: i64 = i64::MIN / 2;
 /// 1 % of the default threshold).
 const SETTLED: f32 = 2e-3;
 
-/// One pixel: reference and last (low-passed) log intensity, thresholds, last event time and
-/// a visit stamp.
+/// One pixel: reference and last (low-passed) log intensity, thresholds, last event time.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct PixelState {
     l_ref: f32,
@@ -141,7 +140,6 @@ struct PixelState {
     c_on: f32,
     c_off: f32,
     last_ev_us: i64,
-    stamp: u32,
 }
 
 /// The pixel array's state.
@@ -150,9 +148,11 @@ pub struct DvsEmulator {
     cfg: DvsConfig,
     width: u32,
     height: u32,
-    /// Per-pixel state, one cache line for two pixels (the hot loop touches pixels in
-    /// scattered order, so keeping a pixel's fields together matters).
+    /// Per-pixel state, 24 bytes (the hot loop touches pixels in scattered order, so keeping
+    /// a pixel's fields together matters).
     px: Vec<PixelState>,
+    /// Visit stamps, apart from `px` so that de-duplicating the work list stays in cache.
+    stamps: Vec<u32>,
     active: Vec<u32>,
     work: Vec<u32>,
     stamp_id: u32,
@@ -187,20 +187,14 @@ impl DvsEmulator {
         let px = c_on
             .iter()
             .zip(&c_off)
-            .map(|(&c_on, &c_off)| PixelState {
-                l_ref: 0.0,
-                l_mem: 0.0,
-                c_on,
-                c_off,
-                last_ev_us: NEVER,
-                stamp: 0,
-            })
+            .map(|(&c_on, &c_off)| PixelState { l_ref: 0.0, l_mem: 0.0, c_on, c_off, last_ev_us: NEVER })
             .collect();
         DvsEmulator {
             cfg,
             width,
             height,
             px,
+            stamps: vec![0; n],
             active: Vec::new(),
             work: Vec::new(),
             stamp_id: 0,
@@ -266,15 +260,15 @@ impl DvsEmulator {
             Changed::Some(list) => {
                 self.stamp_id = self.stamp_id.wrapping_add(1);
                 if self.stamp_id == 0 {
-                    self.px.iter_mut().for_each(|p| p.stamp = 0);
+                    self.stamps.fill(0);
                     self.stamp_id = 1;
                 }
                 let id = self.stamp_id;
                 let mut work = std::mem::take(&mut self.work);
                 work.clear();
                 for &p in list.iter().chain(self.active.iter()) {
-                    if self.px[p as usize].stamp != id {
-                        self.px[p as usize].stamp = id;
+                    if self.stamps[p as usize] != id {
+                        self.stamps[p as usize] = id;
                         work.push(p);
                     }
                 }
@@ -338,7 +332,8 @@ impl DvsEmulator {
         for _ in 0..n {
             let level = st.l_ref + sign * c;
             let frac = if span.abs() > 1e-12 { ((level - x0) / span).clamp(0.0, 1.0) } else { 1.0 };
-            let t = t0 + (frac as f64 * dt_us as f64).round() as u64;
+            // frac·dt ≥ 0, so adding ½ and truncating rounds to the nearest µs.
+            let t = t0 + (frac as f64 * dt_us as f64 + 0.5) as u64;
             if (t as i64) - st.last_ev_us < refractory_us {
                 self.stats.refractory_suppressed += 1;
                 break;

@@ -18,6 +18,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use super::model::CameraModel;
 use super::ring::LocalTorus;
 use super::scene::Scene;
+use super::shade::ShadeLut;
 use super::texture;
 
 /// One rendered image.
@@ -85,7 +86,8 @@ pub struct Renderer {
     bg_tolerance_px: f64,
     prev_hits: Vec<u32>,
     hits: Vec<u32>,
-    candidates: Vec<u32>,
+    candidates: Vec<(u16, u16)>,
+    shade_lut: ShadeLut,
     changed: Vec<u32>,
     cand_stamp: Vec<u32>,
     chg_stamp: Vec<u32>,
@@ -119,6 +121,7 @@ impl Renderer {
             prev_hits: Vec::new(),
             hits: Vec::new(),
             candidates: Vec::new(),
+            shade_lut: ShadeLut::default(),
             changed: Vec::new(),
             cand_stamp: vec![0; n],
             chg_stamp: vec![0; n],
@@ -331,43 +334,54 @@ impl Renderer {
         let id = self.stamp_id;
         self.candidates.clear();
         if all_pixels {
-            self.candidates.extend(0..(wi * hi) as u32);
+            for y in 0..hi as u16 {
+                self.candidates.extend((0..wi as u16).map(|x| (x, y)));
+            }
         } else {
+            // Consecutive squares overlap: columns inside the previous square were stamped by
+            // it, so only the rest of each row is visited (same candidates, same order).
+            let mut prev = (0i64, -1i64, 0i64, -1i64);
             for s in 0..self.samples.len() {
                 let (u, v, tube) = self.samples[s];
                 let (un, vn, _) = self.samples[(s + 1) % self.samples.len()];
                 let (up, vp, _) = self.samples[(s + self.samples.len() - 1) % self.samples.len()];
-                let gap = ((un - u).hypot(vn - v)).max((up - u).hypot(vp - v));
+                let gap =
+                    ((un - u).powi(2) + (vn - v).powi(2)).max((up - u).powi(2) + (vp - v).powi(2)).sqrt();
                 let h = tube + 0.5 * gap + 1.5;
                 let (x0, x1) = (((u - h).floor() as i64).max(0), ((u + h).ceil() as i64).min(wi - 1));
                 let (y0, y1) = (((v - h).floor() as i64).max(0), ((v + h).ceil() as i64).min(hi - 1));
+                let (px0, px1, py0, py1) = prev;
                 for y in y0..=y1 {
                     let row = (y * wi) as usize;
-                    for x in x0..=x1 {
+                    let (skip0, skip1) = if y >= py0 && y <= py1 { (px0, px1) } else { (x1 + 1, x1) };
+                    let left = x0..=x1.min(skip0 - 1);
+                    let right = x0.max(skip1 + 1)..=x1;
+                    for x in left.chain(right) {
                         let idx = row + x as usize;
                         if self.cand_stamp[idx] != id {
                             self.cand_stamp[idx] = id;
-                            self.candidates.push(idx as u32);
+                            self.candidates.push((x as u16, y as u16));
                         }
                     }
                 }
+                prev = (x0, x1, y0, y1);
             }
         }
         // Ray direction in the local frame is affine in (xn, yn): d = xn·dx + yn·dy + dz.
         let (dx, dy, dz) = (to_local(&Vector3::x()), to_local(&Vector3::y()), to_local(&Vector3::z()));
         let w = self.model.width as usize;
         self.stats.ring_rays += self.candidates.len() as u64;
-        for &p in &self.candidates {
-            let i = p as usize;
-            let (row, col) = (p / w as u32, p % w as u32);
+        self.shade_lut.prepare(lt);
+        for &(col, row) in &self.candidates {
+            let i = row as usize * w + col as usize;
             let d = dx * self.xn[col as usize] + dy * self.yn[row as usize] + dz;
             let Some(hit) = torus.intersect(&o_l, &d) else { continue };
             if hit.t as f32 >= self.frame.depth_m[i] {
                 continue;
             }
-            let shade = lt.ambient + lt.diffuse * hit.normal.dot(&light_l).max(0.0);
-            self.frame.log_i[i] = ((lt.gate_albedo * shade) as f32).ln();
+            self.frame.log_i[i] = self.shade_lut.log_i(lt, hit.normal.dot(&light_l));
             self.frame.depth_m[i] = hit.t as f32;
+            let p = i as u32;
             self.hits.push(p);
             if self.chg_stamp[i] != chg_id {
                 self.chg_stamp[i] = chg_id;

@@ -64,14 +64,15 @@ impl LocalTorus {
     #[inline(always)]
     fn intersect_fast(&self, o: &Vector3<f64>, d: &Vector3<f64>, d2: f64, dz2: f64) -> Option<RingHit> {
         let (big_r, r) = (self.major_m, self.minor_m);
-        let tp = -o.z / d.z;
+        let inv_dz = 1.0 / d.z;
+        let tp = -o.z * inv_dz;
         if tp <= 0.0 {
             return None; // moving away from the ring plane, and the origin is outside the slab
         }
         let q = o + d * tp;
         let rho2 = q.x * q.x + q.y * q.y;
         // Inside the slab |z| ≤ r the ray travels at most `lateral` sideways in the plane.
-        let lateral = r * ((d2 - dz2) / dz2).sqrt();
+        let lateral = r * (d2 - dz2).sqrt() * inv_dz.abs();
         let reach = r + lateral;
         let inner = big_r - reach;
         if rho2 > (big_r + reach) * (big_r + reach) || (inner > 0.0 && rho2 < inner * inner) {
@@ -85,7 +86,7 @@ impl LocalTorus {
         let mut hit = false;
         let mut normal = Vector3::zeros();
         for it in 0..steps {
-            let radial2 = h.x * h.x + h.y * h.y;
+            let radial2 = if it == 0 { rho2 } else { h.x * h.x + h.y * h.y };
             if radial2 < 1e-18 {
                 return self.sphere_trace(o, d);
             }

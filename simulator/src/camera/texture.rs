@@ -50,27 +50,30 @@ fn value_noise(seed: u64, x: f64, y: f64) -> f64 {
     top + (bottom - top) * sy
 }
 
-/// Weight of an octave with cells of `cell_m` when one pixel covers `footprint_m`.
+/// Weight of an octave with cells of `cell_m` when one pixel covers `1/inv_footprint` metres.
 #[inline(always)]
-fn lod_weight(cell_m: f64, footprint_m: f64) -> f64 {
-    ((cell_m / footprint_m.max(1e-9) - 2.0) / 2.0).clamp(0.0, 1.0)
+fn lod_weight(cell_m: f64, inv_footprint: f64) -> f64 {
+    ((cell_m * inv_footprint - 2.0) * 0.5).clamp(0.0, 1.0)
 }
 
 /// Albedo of a textured surface at surface coordinates `(s, t)` (m), for a pixel footprint
 /// of `footprint_m` metres on the surface.
+#[inline]
 pub fn albedo(seed: u64, s: f64, t: f64, footprint_m: f64) -> f64 {
-    let w_coarse = lod_weight(COARSE_CELL_M, footprint_m);
-    let w_fine = lod_weight(FINE_CELL_M, footprint_m);
-    let w_check = lod_weight(CHECKER_M, footprint_m);
+    let inv_fp = 1.0 / footprint_m.max(1e-9);
+    let w_coarse = lod_weight(COARSE_CELL_M, inv_fp);
+    let w_fine = lod_weight(FINE_CELL_M, inv_fp);
+    let w_check = lod_weight(CHECKER_M, inv_fp);
     let mut n = 0.5;
     if w_coarse > 0.0 {
-        n += w_coarse * 0.6 * (value_noise(seed, s / COARSE_CELL_M, t / COARSE_CELL_M) - 0.5);
+        n += w_coarse * 0.6 * (value_noise(seed, s * (1.0 / COARSE_CELL_M), t * (1.0 / COARSE_CELL_M)) - 0.5);
     }
     if w_fine > 0.0 {
-        n += w_fine * 0.4 * (value_noise(seed ^ 0xF1, s / FINE_CELL_M, t / FINE_CELL_M) - 0.5);
+        n +=
+            w_fine * 0.4 * (value_noise(seed ^ 0xF1, s * (1.0 / FINE_CELL_M), t * (1.0 / FINE_CELL_M)) - 0.5);
     }
     if w_check > 0.0 {
-        let cs = floor_fast(s / CHECKER_M) as i64 + floor_fast(t / CHECKER_M) as i64;
+        let cs = floor_fast(s * (1.0 / CHECKER_M)) as i64 + floor_fast(t * (1.0 / CHECKER_M)) as i64;
         n += w_check * if cs & 1 == 0 { 0.15 } else { -0.15 };
     }
     ALBEDO_MIN + (ALBEDO_MAX - ALBEDO_MIN) * n.clamp(0.0, 1.0)
