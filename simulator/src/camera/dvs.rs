@@ -257,7 +257,7 @@ impl DvsEmulator {
                 }
                 self.stats.pixels_processed += self.px.len() as u64;
             }
-            Changed::Some(list) => {
+            Changed::Spans(spans) => {
                 self.stamp_id = self.stamp_id.wrapping_add(1);
                 if self.stamp_id == 0 {
                     self.stamps.fill(0);
@@ -266,7 +266,7 @@ impl DvsEmulator {
                 let id = self.stamp_id;
                 let mut work = std::mem::take(&mut self.work);
                 work.clear();
-                for &p in list.iter().chain(self.active.iter()) {
+                for p in spans.iter().flat_map(|s| s.start..s.end).chain(self.active.iter().copied()) {
                     if self.stamps[p as usize] != id {
                         self.stamps[p as usize] = id;
                         work.push(p);

@@ -31,6 +31,7 @@
 //! (the default) doubles the render rate at 346×260 (1000/s instead of the 487/s the image
 //! motion needs): with `CAMERAS_BENCH_LAZY=1` the same row runs at 1.37×.
 
+pub mod background;
 pub mod batch;
 pub mod config;
 pub mod depth;
@@ -41,6 +42,7 @@ pub mod render;
 pub mod ring;
 pub mod scene;
 pub mod shade;
+pub mod span;
 pub mod suite;
 pub mod texture;
 

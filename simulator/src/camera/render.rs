@@ -15,11 +15,12 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
+use super::background::Background;
 use super::model::CameraModel;
 use super::ring::LocalTorus;
 use super::scene::Scene;
 use super::shade::ShadeLut;
-use super::texture;
+use super::span::{Span, push_merged};
 
 /// One rendered image.
 #[derive(Debug, Clone, PartialEq)]
@@ -33,7 +34,7 @@ pub struct Frame {
 }
 
 impl Frame {
-    fn new(width: u32, height: u32) -> Self {
+    pub(super) fn new(width: u32, height: u32) -> Self {
         let n = width as usize * height as usize;
         Frame { width, height, log_i: vec![0.0; n], depth_m: vec![f32::INFINITY; n] }
     }
@@ -61,8 +62,8 @@ impl Frame {
 pub enum Changed<'a> {
     /// Every pixel was rendered afresh.
     All,
-    /// Only these pixel indices (row-major, each once) may have changed.
-    Some(&'a [u32]),
+    /// Only the pixels of these spans (normalised, see [`super::span`]) may have changed.
+    Spans(&'a [Span]),
 }
 
 /// Counters, for profiling and tests.
@@ -81,6 +82,7 @@ pub struct Renderer {
     yn: Vec<f64>,
     frame: Frame,
     bg: Frame,
+    background: Background,
     bg_pose: Option<(Vector3<f64>, UnitQuaternion<f64>)>,
     bg_min_depth_m: f64,
     bg_tolerance_px: f64,
@@ -89,6 +91,7 @@ pub struct Renderer {
     candidates: Vec<(u16, u16)>,
     shade_lut: ShadeLut,
     changed: Vec<u32>,
+    changed_spans: Vec<Span>,
     cand_stamp: Vec<u32>,
     chg_stamp: Vec<u32>,
     stamp_id: u32,
@@ -115,6 +118,7 @@ impl Renderer {
             yn,
             frame: Frame::new(model.width, model.height),
             bg: Frame::new(model.width, model.height),
+            background: Background::new(&model),
             bg_pose: None,
             bg_min_depth_m: f64::INFINITY,
             bg_tolerance_px: bg_tolerance_px.max(0.0),
@@ -123,6 +127,7 @@ impl Renderer {
             candidates: Vec::new(),
             shade_lut: ShadeLut::default(),
             changed: Vec::new(),
+            changed_spans: Vec::new(),
             cand_stamp: vec![0; n],
             chg_stamp: vec![0; n],
             stamp_id: 0,
@@ -158,7 +163,7 @@ impl Renderer {
 
     /// The last frame and which of its pixels the last render changed.
     pub fn output(&self) -> (&Frame, Changed<'_>) {
-        (&self.frame, if self.last_full { Changed::All } else { Changed::Some(&self.changed) })
+        (&self.frame, if self.last_full { Changed::All } else { Changed::Spans(&self.changed_spans) })
     }
 
     /// Renders the scene from the camera pose `(pos_ned, q_cam_to_ned)`; true if every pixel
@@ -175,7 +180,8 @@ impl Renderer {
             }
         };
         if full {
-            self.render_background(pose, scene);
+            self.bg_min_depth_m = self.background.render(pose, scene, self.depth_only, &mut self.bg);
+            self.bg_pose = Some(*pose);
             self.frame.log_i.copy_from_slice(&self.bg.log_i);
             self.frame.depth_m.copy_from_slice(&self.bg.depth_m);
             self.stats.full_renders += 1;
@@ -207,6 +213,11 @@ impl Renderer {
             let light = q_ned_to_cam * scene.lighting.to_light_ned.into_inner();
             self.render_gate(c, a, light, g.torus.major_radius_m, g.torus.minor_radius_m, scene, chg_id);
         }
+        self.changed.sort_unstable();
+        self.changed_spans.clear();
+        for &p in &self.changed {
+            push_merged(&mut self.changed_spans, Span::new(p, p + 1));
+        }
         self.last_full = full;
         full
     }
@@ -218,76 +229,6 @@ impl Renderer {
             self.chg_stamp.fill(0);
             self.stamp_id = 1;
         }
-    }
-
-    fn render_background(&mut self, pose: &(Vector3<f64>, UnitQuaternion<f64>), scene: &Scene) {
-        let (o, q) = pose;
-        let r = q.to_rotation_matrix();
-        let (c0, c1, c2) = (
-            r.matrix().column(0).into_owned(),
-            r.matrix().column(1).into_owned(),
-            r.matrix().column(2).into_owned(),
-        );
-        let light = &scene.lighting;
-        let l = light.to_light_ned.into_inner();
-        let floor_shade = light.ambient + light.diffuse * (-l.z).max(0.0);
-        let sky_log = light.sky_intensity.ln() as f32;
-        let fx = self.model.intrinsics.fx;
-        let w = self.model.width as usize;
-        let mut min_depth = f64::INFINITY;
-        for (j, &yn) in self.yn.iter().enumerate() {
-            let row = c2 + c1 * yn;
-            for (i, &xn) in self.xn.iter().enumerate() {
-                let d = row + c0 * xn;
-                // Nearest surface first (floor = None, wall k = Some((k, axis, sign))), then
-                // texture and shade only that one.
-                let mut best_t = f64::INFINITY;
-                let mut best: Option<Option<(usize, usize, f64)>> = None;
-                if d.z > 1e-12 && o.z < scene.floor_down_m {
-                    best_t = (scene.floor_down_m - o.z) / d.z;
-                    best = Some(None);
-                }
-                let inv_d = Vector3::new(1.0 / d.x, 1.0 / d.y, 1.0 / d.z);
-                for (k, wall) in scene.walls.iter().enumerate() {
-                    if let Some((t, axis, sign)) = ray_box(o, &inv_d, &wall.aabb.min_ned, &wall.aabb.max_ned)
-                        && t < best_t
-                    {
-                        best_t = t;
-                        best = Some(Some((k, axis, sign)));
-                    }
-                }
-                let value = match best {
-                    _ if self.depth_only => 0.0,
-                    None => sky_log as f64,
-                    Some(None) => {
-                        let p = o + d * best_t;
-                        let foot = best_t * d.norm_squared() / (fx * d.z);
-                        ((texture::albedo(scene.floor_texture_seed, p.x, p.y, foot) * floor_shade) as f32)
-                            .ln() as f64
-                    }
-                    Some(Some((k, axis, sign))) => {
-                        let p = o + d * best_t;
-                        let (s, tt) = match axis {
-                            0 => (p.y, p.z),
-                            1 => (p.x, p.z),
-                            _ => (p.x, p.y),
-                        };
-                        let mut n = Vector3::zeros();
-                        n[axis] = sign;
-                        let cos = (d[axis] * sign).abs() / d.norm();
-                        let foot = best_t * d.norm() / (fx * cos.max(1e-3));
-                        let alb = texture::albedo(scene.walls[k].texture_seed, s, tt, foot);
-                        ((alb * (light.ambient + light.diffuse * n.dot(&l).max(0.0))) as f32).ln() as f64
-                    }
-                };
-                let idx = j * w + i;
-                self.bg.log_i[idx] = value as f32;
-                self.bg.depth_m[idx] = best_t as f32;
-                min_depth = min_depth.min(best_t);
-            }
-        }
-        self.bg_min_depth_m = min_depth;
-        self.bg_pose = Some(*pose);
     }
 
     /// Stamps candidate pixels along the projected tube and ray-casts them.
@@ -389,32 +330,4 @@ impl Renderer {
             }
         }
     }
-}
-
-/// Entry of the ray `o + t·d` into a box, given `inv_d = 1/d` per component (±∞ for a zero
-/// component): `(t, axis of the entry face, outward sign)`.
-#[inline(always)]
-fn ray_box(
-    o: &Vector3<f64>,
-    inv_d: &Vector3<f64>,
-    lo: &Vector3<f64>,
-    hi: &Vector3<f64>,
-) -> Option<(f64, usize, f64)> {
-    let mut t_in = f64::NEG_INFINITY;
-    let mut t_out = f64::INFINITY;
-    let mut axis = 0;
-    let mut sign = 0.0;
-    for k in 0..3 {
-        // With inv_d = ±∞ the slab is all or nothing (NaN from 0·∞ rejects via the compares).
-        let a = (lo[k] - o[k]) * inv_d[k];
-        let b = (hi[k] - o[k]) * inv_d[k];
-        let (t0, t1) = (a.min(b), a.max(b));
-        if t0 > t_in {
-            t_in = t0;
-            axis = k;
-            sign = if a > b { 1.0 } else { -1.0 };
-        }
-        t_out = t_out.min(t1);
-    }
-    (t_in <= t_out && t_in > 0.0).then_some((t_in, axis, sign))
 }

@@ -118,7 +118,7 @@ fn static_input_clean_is_silent_realistic_is_noise_at_the_configured_rate() {
     out.clear();
     let dur_s = 20.0;
     for k in 0..=(dur_s as u64 * 1000) {
-        dvs.process(k * 1000, &frame, Changed::Some(&[]), &mut out);
+        dvs.process(k * 1000, &frame, Changed::Spans(&[]), &mut out);
     }
     let mean_bright: f64 = frame.log_i.iter().map(|l| (*l as f64).exp()).sum::<f64>() / (W * H) as f64;
     let want = (W * H) as f64 * dur_s * (1.0 + 4.0 * (1.0 - 0.25 * mean_bright));
@@ -160,7 +160,7 @@ fn lowpass_delays_and_smooths_a_step() {
     // Only the first sample after the step marks pixels changed; the filter keeps them active.
     lp.process(100, &bright, Changed::All, &mut out);
     for k in 2..=100u64 {
-        lp.process(k * 100, &bright, Changed::Some(&[]), &mut out);
+        lp.process(k * 100, &bright, Changed::Spans(&[]), &mut out);
     }
     let px: Vec<u64> = out.iter().filter(|e| e.x == 5 && e.y == 1).map(|e| e.t_us).collect();
     assert_eq!(px.len(), 5, "the whole step is reported eventually: {px:?}");
