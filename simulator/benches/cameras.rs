@@ -8,8 +8,8 @@
 //! `CAMERAS_BENCH_SECONDS` to change the simulated duration of the hover rows (default 1;
 //! the forward-flight rows run a fifth of it) and
 //! `CAMERAS_BENCH_FILTER` (e.g. `davis346 hover`) to run only matching rows; set
-//! `CAMERAS_BENCH_LAZY=1` to render only as often as the image motion needs
-//! (`render.sample_at_batch_end = false`) instead of also at every 1 ms batch end.
+//! `CAMERAS_BENCH_BATCH_END=1` to also render at every 1 ms batch end
+//! (`render.sample_at_batch_end = true`) instead of only as often as the image motion needs.
 
 #![allow(clippy::print_stdout)]
 
@@ -78,7 +78,7 @@ struct Row {
 
 fn run(preset: &'static str, forward_m_s: f64, seconds: f64, scenario: &Scenario) -> Row {
     let mut cfg = SensorsConfig::preset(preset).expect("preset");
-    cfg.dvs.render.sample_at_batch_end = std::env::var("CAMERAS_BENCH_LAZY").is_err();
+    cfg.dvs.render.sample_at_batch_end = std::env::var_os("CAMERAS_BENCH_BATCH_END").is_some();
     let mut sim = airborne(scenario);
     let mut suite = SensorSuite::new(&cfg, 1).expect("suite");
     let mut out = SensorOutputs::default();

@@ -7,6 +7,11 @@
 //! which the protocol requires (non-decreasing offsets). Batches are emitted even when empty,
 //! so that subscribers see time advance. The event vectors are recycled: once warmed up the
 //! batcher does not allocate.
+//!
+//! Cost: two passes over the pending events (count per µs, then scatter straight into the
+//! protocol [`Event`]s: conversion and sort in one), plus one over the `span_us` counters;
+//! the later events are kept only when there are any (with `sample_at_batch_end` there are
+//! none). About 2–4 ns per event at 1280×720 (`cargo bench -p neuronav-sim --bench dvs_core`).
 
 use neuronav_protocol::events::{Event, EventBatchHeader, Polarity};
 
@@ -24,7 +29,6 @@ pub struct EventBatcher {
     next_start_us: u64,
     seq: u32,
     pending: Vec<RawEvent>,
-    sorted: Vec<RawEvent>,
     counts: Vec<u32>,
     pool: Vec<Vec<Event>>,
 }
@@ -40,7 +44,6 @@ impl EventBatcher {
             next_start_us: t0_us / span_us as u64 * span_us as u64,
             seq: 0,
             pending: Vec::new(),
-            sorted: Vec::new(),
             counts: vec![0; span_us as usize],
             pool: Vec::new(),
         }
@@ -70,39 +73,11 @@ impl EventBatcher {
         while self.next_start_us + span <= t_now_us {
             let start = self.next_start_us;
             let end = start + span;
-            self.counts.fill(0);
-            let mut n = 0usize;
-            for e in &self.pending {
-                if e.t_us < end {
-                    self.counts[e.t_us.saturating_sub(start) as usize] += 1;
-                    n += 1;
-                }
-            }
-            // Exclusive prefix sums: first slot of each µs.
-            let mut acc = 0u32;
-            for c in self.counts.iter_mut() {
-                let here = *c;
-                *c = acc;
-                acc += here;
-            }
-            let filler = RawEvent { t_us: 0, x: 0, y: 0, on: false };
-            self.sorted.clear();
-            self.sorted.resize(n, filler);
-            for e in &self.pending {
-                if e.t_us < end {
-                    let slot = &mut self.counts[e.t_us.saturating_sub(start) as usize];
-                    self.sorted[*slot as usize] = *e;
-                    *slot += 1;
-                }
-            }
-            self.pending.retain(|e| e.t_us >= end);
             let mut events = self.pool.pop().unwrap_or_default();
-            events.extend(self.sorted.iter().map(|e| Event {
-                x: e.x,
-                y: e.y,
-                t_offset_us: e.t_us.saturating_sub(start) as u32,
-                polarity: if e.on { Polarity::On } else { Polarity::Off },
-            }));
+            events.clear();
+            if !self.pending.is_empty() {
+                self.sort_into(start, end, &mut events);
+            }
             let header = EventBatchHeader {
                 width: self.width,
                 height: self.height,
@@ -113,6 +88,50 @@ impl EventBatcher {
             self.seq = self.seq.wrapping_add(1);
             self.next_start_us = end;
             out.push((header, events));
+        }
+    }
+
+    /// Moves the pending events before `end` into `events` (empty), converted and sorted by
+    /// time (stable counting sort on the µs offset from `start`); the later ones stay pending.
+    fn sort_into(&mut self, start: u64, end: u64, events: &mut Vec<Event>) {
+        self.counts.fill(0);
+        let last = self.counts.len() - 1;
+        // Offset of an event in this batch (events before `start` cannot occur; they would
+        // go first).
+        let slot = |t_us: u64| (t_us.saturating_sub(start) as usize).min(last);
+        let mut n = 0usize;
+        for e in &self.pending {
+            if e.t_us < end {
+                self.counts[slot(e.t_us)] += 1;
+                n += 1;
+            }
+        }
+        // Exclusive prefix sums: first slot of each µs.
+        let mut acc = 0u32;
+        for c in self.counts.iter_mut() {
+            let here = *c;
+            *c = acc;
+            acc += here;
+        }
+        let filler = Event { x: 0, y: 0, t_offset_us: 0, polarity: Polarity::Off };
+        events.resize(n, filler);
+        for e in &self.pending {
+            if e.t_us < end {
+                let off = slot(e.t_us);
+                let k = &mut self.counts[off];
+                events[*k as usize] = Event {
+                    x: e.x,
+                    y: e.y,
+                    t_offset_us: off as u32,
+                    polarity: if e.on { Polarity::On } else { Polarity::Off },
+                };
+                *k += 1;
+            }
+        }
+        if n == self.pending.len() {
+            self.pending.clear();
+        } else {
+            self.pending.retain(|e| e.t_us >= end);
         }
     }
 }
@@ -142,5 +161,39 @@ mod tests {
         b.drain_complete(5000, &mut out);
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].1[0].t_offset_us, 999);
+    }
+
+    #[test]
+    fn batches_equal_a_stable_sort_of_the_stream() {
+        // Events in arbitrary order over 3.5 batches, some landing on the same µs.
+        let mut b = EventBatcher::new(64, 64, 1000, 0);
+        let raw: Vec<RawEvent> = (0..5000u64)
+            .map(|k| RawEvent {
+                t_us: k * 7919 % 3500,
+                x: (k % 64) as u16,
+                y: (k / 64 % 64) as u16,
+                on: k % 3 == 0,
+            })
+            .collect();
+        b.pending_mut().extend(&raw);
+        let mut out = Vec::new();
+        b.drain_complete(3200, &mut out);
+        assert_eq!(out.len(), 3);
+        let mut want = raw.clone();
+        want.sort_by_key(|e| e.t_us); // stable: ties in arrival order
+        let got: Vec<RawEvent> = out
+            .iter()
+            .flat_map(|(h, ev)| {
+                ev.iter().map(|e| RawEvent {
+                    t_us: h.t_start_us + e.t_offset_us as u64,
+                    x: e.x,
+                    y: e.y,
+                    on: e.polarity == Polarity::On,
+                })
+            })
+            .collect();
+        assert_eq!(got, want[..got.len()], "first three batches");
+        assert!(got.iter().all(|e| e.t_us < 3000) && want[got.len()].t_us >= 3000);
+        assert_eq!(b.pending_mut().len(), raw.len() - got.len(), "the rest stays pending");
     }
 }

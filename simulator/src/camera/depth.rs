@@ -7,18 +7,24 @@
 //! default), is rounded to millimetres and marked [`DEPTH_INVALID`] where nothing is hit,
 //! where it falls outside `[range_min_m, range_max_m]`, and at random dropout pixels. Seeded:
 //! the same seed and scene give the same image. Not modelled: edge flying pixels, IR speckle.
+//!
+//! The per-pixel work ([`noise`]: a counter-based hash per pixel, a Gaussian from an
+//! exact-variance quantile table, f32 arithmetic) costs ~1.5 ns per pixel, a still-scene
+//! capture ~2.2 ns per pixel (was ~15 ns with a ChaCha8 stream and `StandardNormal`); the
+//! depth-only background render it follows when the camera moved is [`super::background`]'s
+//! (~4 ns per pixel at 346×260).
+
+pub mod noise;
 
 use nalgebra::{UnitQuaternion, Vector3};
-use neuronav_protocol::depth::{CameraIntrinsics, CameraPose, DEPTH_INVALID, DepthImageHeader};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
+use neuronav_protocol::depth::{CameraIntrinsics, CameraPose, DepthImageHeader};
 use serde::{Deserialize, Serialize};
 
 use super::config::{CameraPreset, CameraSpec};
 use super::model::CameraModel;
 use super::render::Renderer;
 use super::scene::Scene;
+use noise::{DepthNoise, NoiseParams};
 
 /// Depth camera settings (`[sensors.depth]`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -93,7 +99,7 @@ impl DepthConfig {
 pub struct DepthCamera {
     cfg: DepthConfig,
     renderer: Renderer,
-    rng: ChaCha8Rng,
+    noise: DepthNoise,
     seq: u32,
 }
 
@@ -103,7 +109,7 @@ impl DepthCamera {
         let model = cfg.camera.model()?;
         let mut renderer = Renderer::new(model, cfg.bg_tolerance_px);
         renderer.set_depth_only(true);
-        Ok(DepthCamera { cfg: cfg.clone(), renderer, rng: ChaCha8Rng::seed_from_u64(seed), seq: 0 })
+        Ok(DepthCamera { cfg: cfg.clone(), renderer, noise: DepthNoise::new(seed), seq: 0 })
     }
 
     pub fn model(&self) -> &CameraModel {
@@ -123,19 +129,13 @@ impl DepthCamera {
         depth_mm: &mut Vec<u16>,
     ) -> DepthImageHeader {
         self.renderer.render(pose, scene);
-        let frame = self.renderer.frame();
-        depth_mm.clear();
-        let (lo, hi, k, drop) =
-            (self.cfg.range_min_m, self.cfg.range_max_m, self.cfg.noise_k_per_m, self.cfg.dropout_prob);
-        depth_mm.extend(frame.depth_m.iter().map(|&z| {
-            let z = z as f64;
-            if !z.is_finite() || (drop > 0.0 && self.rng.random::<f64>() < drop) {
-                return DEPTH_INVALID;
-            }
-            let n: f64 = if k > 0.0 { StandardNormal.sample(&mut self.rng) } else { 0.0 };
-            let noisy = z + k * z * z * n;
-            if noisy < lo || noisy > hi { DEPTH_INVALID } else { ((noisy * 1000.0).round() as u16).max(1) }
-        }));
+        let params = NoiseParams {
+            range_min_m: self.cfg.range_min_m,
+            range_max_m: self.cfg.range_max_m,
+            noise_k_per_m: self.cfg.noise_k_per_m,
+            dropout_prob: self.cfg.dropout_prob,
+        };
+        self.noise.apply(self.seq, &self.renderer.frame().depth_m, &params, depth_mm);
         let m = self.renderer.model();
         let q = pose.1.quaternion();
         let header = DepthImageHeader {
@@ -156,5 +156,85 @@ impl DepthCamera {
         };
         self.seq = self.seq.wrapping_add(1);
         header
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::Vector3;
+    use neuronav_protocol::depth::DEPTH_INVALID;
+
+    use super::*;
+    use crate::vehicle::VehicleState;
+    use crate::world::Wall;
+    use crate::world::geometry::Aabb;
+
+    /// A wall across the whole view `z_m` ahead (no floor in view).
+    fn wall_scene(z_m: f64) -> Scene {
+        Scene {
+            walls: vec![Wall {
+                aabb: Aabb {
+                    min_ned: Vector3::new(z_m, -100.0, -100.0),
+                    max_ned: Vector3::new(z_m + 1.0, 100.0, 100.0),
+                },
+                texture_seed: 1,
+            }],
+            floor_down_m: 1e3,
+            ..Scene::default()
+        }
+    }
+
+    #[test]
+    fn noise_sigma_and_dropout_fraction_on_a_flat_wall() {
+        let cfg = DepthConfig { dropout_prob: 0.05, ..DepthConfig::default() };
+        let mut cam = DepthCamera::new(&cfg, 11).unwrap();
+        let st = VehicleState::at_rest(Vector3::new(0.0, 0.0, -1.5));
+        let pose = cam.model().pose_in_world(&st);
+        let z = 3.0;
+        let scene = wall_scene(z);
+        let (mut valid, mut total, mut sum, mut sum2) = (0usize, 0usize, 0.0, 0.0);
+        let mut img = Vec::new();
+        let mut first = Vec::new();
+        for f in 0..4 {
+            cam.capture(f * 33_333, &pose, &scene, &mut img);
+            if f == 0 {
+                first = img.clone();
+            }
+            total += img.len();
+            for &d in img.iter().filter(|&&d| d != DEPTH_INVALID) {
+                valid += 1;
+                let e = d as f64 / 1000.0 - z;
+                sum += e;
+                sum2 += e * e;
+            }
+        }
+        assert_ne!(first, img, "each frame draws new noise");
+        let drop = 1.0 - valid as f64 / total as f64;
+        // Binomial: sd of the fraction = √(p(1−p)/n) ≈ 4e-4 for n = 307 200.
+        assert!((drop - 0.05).abs() < 2e-3, "dropout fraction {drop}");
+        let mean = sum / valid as f64;
+        let sd = (sum2 / valid as f64 - mean * mean).sqrt();
+        let sigma = cfg.noise_k_per_m * z * z;
+        // mm rounding adds 1/12 mm² of variance: √(σ² + 1e-6/12).
+        let want = (sigma * sigma + 1e-6 / 12.0).sqrt();
+        assert!(mean.abs() < 2e-4, "mean error {mean}");
+        assert!((sd / want - 1.0).abs() < 0.01, "sd {sd} vs {want}");
+    }
+
+    #[test]
+    fn same_seed_same_images_and_no_noise_without_k_or_dropout() {
+        let cfg = DepthConfig { noise_k_per_m: 0.0, dropout_prob: 0.0, ..DepthConfig::default() };
+        let st = VehicleState::at_rest(Vector3::new(0.0, 0.0, -1.5));
+        let scene = wall_scene(2.5);
+        let mut cam = DepthCamera::new(&cfg, 3).unwrap();
+        let pose = cam.model().pose_in_world(&st);
+        let mut img = Vec::new();
+        cam.capture(0, &pose, &scene, &mut img);
+        assert!(img.iter().all(|&d| d == 2500), "exact depth, mm");
+        let noisy = DepthConfig::default();
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        DepthCamera::new(&noisy, 3).unwrap().capture(0, &pose, &scene, &mut a);
+        DepthCamera::new(&noisy, 3).unwrap().capture(0, &pose, &scene, &mut b);
+        assert_eq!(a, b);
     }
 }

@@ -16,8 +16,60 @@
 //!   intensity factor). They do not move `L_ref`: a leak event is the drift of the reference
 //!   and its reset together, a shot-noise event a transient; both respect the refractory period.
 //!
-//! Events come out unsorted across pixels; [`super::batch`] orders them by time. This module
-//! is not a model of the bias generator, the arbiter's bandwidth limit or hot pixels.
+//! Events come out in pixel order per sample (noise last); [`super::batch`] orders them by
+//! time. This module is not a model of the bias generator, the arbiter's bandwidth limit or
+//! hot pixels.
+//!
+//! # Work lists
+//!
+//! A sample visits the pixels the renderer reports changed plus the *active* ones: pixels
+//! whose low-pass has not settled or which still have a crossing to report (a refractory
+//! pixel; it fires once its dead time is over, as it would if every pixel were visited).
+//! Every other pixel is quiescent: its state equals its input and it is below both
+//! thresholds, so visiting it changes nothing. Hence processing the spans gives exactly the
+//! events of processing the whole array (tested), and visiting a few quiescent pixels more
+//! is harmless: each span of the work list is lengthened to whole chunks of 16 pixels (the
+//! scalar tail costs more than the extra vector lanes). Both lists are normalised
+//! [`Span`]s. Per span, a branch-free vectorised pass ([`kernel`]) updates the state 16
+//! pixels at a time (a tail at the array's end in chunks of 4, then 1) and returns a lane
+//! mask of the crossing pixels; those are queued and a scalar pass emits
+//! their events (several per interval, interpolated µs times, refractory), 64 pixels at a
+//! time with their last-event times loaded first so that the cache misses overlap. A span's
+//! active chunks become active spans, split where more than 32 quiescent pixels separate
+//! them and trimmed to their first and last active pixel.
+//!
+//! State is a structure of arrays (`l_ref`, `l_mem`, `c_on`, `c_off` as f32, contiguous, so
+//! a span is a few sequential streams); the last event time (i64 µs) is touched only when a
+//! pixel fires. f32 is enough for log intensities (rendered as f32, thresholds ~0.2, 1e-7
+//! relative rounding); event times and their interpolation stay f64/u64 µs as before. The
+//! intensity-dependent low-pass gain is a polynomial ([`gain`]), not a table lookup.
+//!
+//! # Performance
+//!
+//! `cargo bench -p neuronav-sim --bench dvs_core` (one core, 1280×720, thread CPU time, best
+//! of 3, on a shared 2-core VM; before = the previous array-of-structs emulator, ported into
+//! the same harness for the comparison):
+//!
+//! | per item                                           | before   | after    |
+//! |----------------------------------------------------|----------|----------|
+//! | pixel visit, realistic (intensity-dependent LP)    | 11.3 ns  | 2.5 ns   |
+//! | pixel visit, constant low-pass                     | 6.6 ns   | 0.9 ns   |
+//! | pixel visit, clean                                 | 4.3 ns   | 0.85 ns  |
+//! | event, clean moving edge, DVS + batcher            | 10–10.6  | 12.8–14* |
+//! | event, realistic moving edge (refractory), all in  | 31–34 ns | 32–34 ns |
+//!
+//! \* 9.4–10.8 ns before spans were padded to whole chunks: the bench's 4-pixel spans
+//! become 16 (4× the visits); the `cameras` bench gains from the padding.
+//!
+//! The realistic visit is bound by the gain's two exponentials (~40 of its ~65 vector
+//! operations). The micro-benchmark's state stays in cache, where the event path was already
+//! at ~10 ns; in the `cameras` bench the visits and events are bound by cache misses
+//! instead (the ring's spans are short row segments scattered over 18 MB of state at
+//! 1280×720): there the batched last-event loads, the lane masks and the whole-chunk spans
+//! are what pay (from a first structure-of-arrays version without them, with the rest of
+//! the tree unchanged: hd1280 hover 0.15× → 0.25–0.29× RTF_cpu, davis346 hover 4.5× →
+//! 6.4–7.4×); the DVS is still about half of the hd1280 time (~6 ns per visit, ~35 ns per
+//! emitted event including refractory retries), mostly waiting for memory.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -25,6 +77,12 @@ use rand_distr::{Distribution, Normal, Poisson};
 use serde::{Deserialize, Serialize};
 
 use super::render::{Changed, Frame};
+use super::span::{self, Span};
+
+mod gain;
+mod kernel;
+
+use kernel::{Chunk, LANES, LP_CONST, LP_INTENSITY, LP_OFF, Lowpass, TAIL_LANES, crosses};
 
 /// Parameters of the pixel model.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -126,21 +184,12 @@ pub struct DvsStats {
     pub pixels_processed: u64,
 }
 
+/// Pixels with a crossing collected before their event pass runs: enough for their
+/// last-event loads to overlap, few enough that their state is still in cache.
+const FIRE_BATCH: usize = 64;
+
 /// Never had an event.
 const NEVER: i64 = i64::MIN / 2;
-/// Low-passed pixels closer than this to their input are settled and snap to it (ln units;
-/// 1 % of the default threshold).
-const SETTLED: f32 = 2e-3;
-
-/// One pixel: reference and last (low-passed) log intensity, thresholds, last event time.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct PixelState {
-    l_ref: f32,
-    l_mem: f32,
-    c_on: f32,
-    c_off: f32,
-    last_ev_us: i64,
-}
 
 /// The pixel array's state.
 #[derive(Debug, Clone)]
@@ -148,26 +197,53 @@ pub struct DvsEmulator {
     cfg: DvsConfig,
     width: u32,
     height: u32,
-    /// Per-pixel state, 24 bytes (the hot loop touches pixels in scattered order, so keeping
-    /// a pixel's fields together matters).
-    px: Vec<PixelState>,
-    /// Visit stamps, apart from `px` so that de-duplicating the work list stays in cache.
-    stamps: Vec<u32>,
-    active: Vec<u32>,
-    work: Vec<u32>,
-    stamp_id: u32,
+    /// Reference log intensity per pixel (row-major, like the frame).
+    l_ref: Vec<f32>,
+    /// Last (low-passed) log intensity per pixel.
+    l_mem: Vec<f32>,
+    /// Per-pixel thresholds, ln units.
+    c_on: Vec<f32>,
+    c_off: Vec<f32>,
+    /// Time of the pixel's last event, µs ([`NEVER`] before the first); touched only by events.
+    last_ev_us: Vec<i64>,
+    /// Pixels to visit at the next sample whether or not they change (normalised).
+    active: Vec<Span>,
+    /// This sample's work list: changed ∪ active.
+    work: Vec<Span>,
+    /// Changed ∪ active before [`whole_chunks`].
+    union: Vec<Span>,
     rng: ChaCha8Rng,
     t_last_us: Option<u64>,
     stats: DvsStats,
-    /// Low-pass gain per sample as a function of log intensity, for `lut_dt_us`.
-    lut: Vec<f32>,
-    lut_dt_us: u64,
+    fired: Fired,
+    /// Sink of the prefetching loads of [`Self::fire`]; meaningless.
+    touch: i64,
 }
 
-/// Log-intensity range of the intensity-dependent low-pass table: below ln(0.05) the
-/// cutoff is 5 % of nominal, above ln(1) = 0 it is nominal.
-const LUT_LO: f32 = -2.995_732_3;
-const LUT_N: usize = 512;
+/// What the event pass of one sample needs.
+#[derive(Debug, Clone, Copy)]
+struct Interval {
+    t0_us: u64,
+    dt_us: u64,
+    refractory_us: i64,
+    width: u32,
+    /// 1 / width, for the pixel's row without an integer division.
+    inv_width: f64,
+}
+
+/// The state arrays of one span (all the same length), borrowed apart from the rest.
+struct SpanState<'a> {
+    input: &'a [f32],
+    l_mem: &'a mut [f32],
+    l_ref: &'a [f32],
+    c_on: &'a [f32],
+    c_off: &'a [f32],
+    /// Row-major index of the span's first pixel.
+    start: u32,
+}
+
+/// Pixels with a crossing and their previous `l_mem`, queued for [`DvsEmulator::fire`].
+type Fired = Vec<(u32, f32)>;
 
 impl DvsEmulator {
     /// A `width`×`height` array; thresholds are drawn from `seed`.
@@ -184,25 +260,23 @@ impl DvsEmulator {
         };
         let c_on = draw(cfg.threshold_on);
         let c_off = draw(cfg.threshold_off);
-        let px = c_on
-            .iter()
-            .zip(&c_off)
-            .map(|(&c_on, &c_off)| PixelState { l_ref: 0.0, l_mem: 0.0, c_on, c_off, last_ev_us: NEVER })
-            .collect();
         DvsEmulator {
             cfg,
             width,
             height,
-            px,
-            stamps: vec![0; n],
+            l_ref: vec![0.0; n],
+            l_mem: vec![0.0; n],
+            c_on,
+            c_off,
+            last_ev_us: vec![NEVER; n],
             active: Vec::new(),
             work: Vec::new(),
-            stamp_id: 0,
+            union: Vec::new(),
             rng,
             t_last_us: None,
             stats: DvsStats::default(),
-            lut: vec![0.0; LUT_N + 1],
-            lut_dt_us: 0,
+            fired: Fired::default(),
+            touch: 0,
         }
     }
 
@@ -217,7 +291,19 @@ impl DvsEmulator {
     /// Per-pixel thresholds `(C_on, C_off)` at `(x, y)`.
     pub fn thresholds(&self, x: u32, y: u32) -> (f32, f32) {
         let i = (y * self.width + x) as usize;
-        (self.px[i].c_on, self.px[i].c_off)
+        (self.c_on[i], self.c_off[i])
+    }
+
+    /// The pixels that will be visited at the next sample even if they do not change.
+    #[cfg(test)]
+    pub(crate) fn active_spans(&self) -> &[Span] {
+        &self.active
+    }
+
+    /// The pixel's current (low-passed) log intensity.
+    #[cfg(test)]
+    pub(crate) fn low_passed(&self, x: u32, y: u32) -> f32 {
+        self.l_mem[(y * self.width + x) as usize]
     }
 
     /// Takes the render sample `frame` at `t_us` and appends the events of the interval since
@@ -226,10 +312,8 @@ impl DvsEmulator {
     pub fn process(&mut self, t_us: u64, frame: &Frame, changed: Changed<'_>, out: &mut Vec<RawEvent>) {
         assert_eq!((frame.width, frame.height), (self.width, self.height), "frame size");
         let Some(t0) = self.t_last_us else {
-            for (p, &l) in self.px.iter_mut().zip(&frame.log_i) {
-                p.l_ref = l;
-                p.l_mem = l;
-            }
+            self.l_ref.copy_from_slice(&frame.log_i);
+            self.l_mem.copy_from_slice(&frame.log_i);
             self.t_last_us = Some(t_us);
             return;
         };
@@ -238,115 +322,127 @@ impl DvsEmulator {
         }
         self.t_last_us = Some(t_us);
         let dt_us = t_us - t0;
-        let lowpass = self.cfg.lowpass_cutoff_hz > 0.0;
         // dt/τ of the low-pass at full intensity.
-        let k_lp = (std::f64::consts::TAU * self.cfg.lowpass_cutoff_hz * dt_us as f64 * 1e-6) as f32;
-        let alpha_const = 1.0 - (-k_lp).exp();
-        if lowpass && self.cfg.lowpass_intensity_dependent && self.lut_dt_us != dt_us {
-            for (j, a) in self.lut.iter_mut().enumerate() {
-                let l = LUT_LO * (1.0 - j as f32 / LUT_N as f32);
-                *a = 1.0 - (-k_lp * l.exp().clamp(0.05, 1.0)).exp();
-            }
-            self.lut_dt_us = dt_us;
-        }
+        let k = (std::f64::consts::TAU * self.cfg.lowpass_cutoff_hz * dt_us as f64 * 1e-6) as f32;
+        let lp = Lowpass { k, alpha: 1.0 - (-k).exp() };
+        let mode = match (self.cfg.lowpass_cutoff_hz > 0.0, self.cfg.lowpass_intensity_dependent) {
+            (false, _) => LP_OFF,
+            (true, false) => LP_CONST,
+            (true, true) => LP_INTENSITY,
+        };
+        let iv = Interval {
+            t0_us: t0,
+            dt_us,
+            refractory_us: self.cfg.refractory_us as i64,
+            width: self.width,
+            inv_width: 1.0 / self.width as f64,
+        };
+        let n = self.l_ref.len() as u32;
+        let mut work = std::mem::take(&mut self.work);
         match changed {
             Changed::All => {
-                self.active.clear();
-                for i in 0..self.px.len() {
-                    self.pixel(i, t0, dt_us, frame, lowpass, alpha_const, out);
-                }
-                self.stats.pixels_processed += self.px.len() as u64;
+                work.clear();
+                work.push(Span::new(0, n));
             }
             Changed::Spans(spans) => {
-                self.stamp_id = self.stamp_id.wrapping_add(1);
-                if self.stamp_id == 0 {
-                    self.stamps.fill(0);
-                    self.stamp_id = 1;
-                }
-                let id = self.stamp_id;
-                let mut work = std::mem::take(&mut self.work);
-                work.clear();
-                for p in spans.iter().flat_map(|s| s.start..s.end).chain(self.active.iter().copied()) {
-                    if self.stamps[p as usize] != id {
-                        self.stamps[p as usize] = id;
-                        work.push(p);
-                    }
-                }
-                self.active.clear();
-                for &p in &work {
-                    self.pixel(p as usize, t0, dt_us, frame, lowpass, alpha_const, out);
-                }
-                self.stats.pixels_processed += work.len() as u64;
-                self.work = work;
+                debug_assert!(span::is_normalized(spans) && spans.last().is_none_or(|s| s.end <= n));
+                span::union_into(spans, &self.active, &mut self.union);
+                whole_chunks(&self.union, n, &mut work);
             }
         }
+        self.active.clear();
+        for &s in &work {
+            match mode {
+                LP_OFF => self.span::<LP_OFF>(s, lp, &frame.log_i),
+                LP_CONST => self.span::<LP_CONST>(s, lp, &frame.log_i),
+                _ => self.span::<LP_INTENSITY>(s, lp, &frame.log_i),
+            }
+            if self.fired.len() >= FIRE_BATCH {
+                self.fire(&iv, out);
+            }
+        }
+        self.fire(&iv, out);
+        self.stats.pixels_processed += span::pixel_count(&work) as u64;
+        self.work = work;
         self.noise(t0, dt_us, frame, out);
     }
 
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn pixel(
-        &mut self,
-        i: usize,
-        t0: u64,
-        dt_us: u64,
-        frame: &Frame,
-        lowpass: bool,
-        alpha_const: f32,
-        out: &mut Vec<RawEvent>,
-    ) {
-        let input = frame.log_i[i];
-        let x0 = self.px[i].l_mem;
-        let x1 = if lowpass {
-            let alpha = if self.cfg.lowpass_intensity_dependent {
-                // Table lookup with linear interpolation (|error| < 1e-5 of the exact gain).
-                let pos = ((1.0 - input / LUT_LO) * LUT_N as f32).clamp(0.0, LUT_N as f32);
-                let j = (pos as usize).min(LUT_N - 1);
-                let f = pos - j as f32;
-                self.lut[j] + (self.lut[j + 1] - self.lut[j]) * f
-            } else {
-                alpha_const
-            };
-            let mut x = x0 + alpha * (input - x0);
-            if (input - x).abs() < SETTLED {
-                x = input;
-            } else {
-                self.active.push(i as u32);
-            }
-            x
-        } else {
-            input
+    /// Processes the pixels of `s`: state update, events, and `s`'s share of the active list.
+    fn span<const MODE: u8>(&mut self, s: Span, lp: Lowpass, log_i: &[f32]) {
+        let r = s.range();
+        let mut st = SpanState {
+            input: &log_i[r.clone()],
+            l_mem: &mut self.l_mem[r.clone()],
+            l_ref: &self.l_ref[r.clone()],
+            c_on: &self.c_on[r.clone()],
+            c_off: &self.c_off[r],
+            start: s.start,
         };
-        let refractory_us = self.cfg.refractory_us as i64;
-        let st = &mut self.px[i];
-        st.l_mem = x1;
-        let diff = x1 - st.l_ref;
-        let (c, on) = if diff > 0.0 { (st.c_on, true) } else { (st.c_off, false) };
-        if diff.abs() < c {
-            return;
-        }
-        let n = ((diff.abs() / c) as u32).min(10_000);
-        let sign = if on { 1.0 } else { -1.0 };
-        let span = x1 - x0;
-        let (x, y) = ((i % self.width as usize) as u16, (i / self.width as usize) as u16);
-        for _ in 0..n {
-            let level = st.l_ref + sign * c;
-            let frac = if span.abs() > 1e-12 { ((level - x0) / span).clamp(0.0, 1.0) } else { 1.0 };
-            // frac·dt ≥ 0, so adding ½ and truncating rounds to the nearest µs.
-            let t = t0 + (frac as f64 * dt_us as f64 + 0.5) as u64;
-            if (t as i64) - st.last_ev_us < refractory_us {
-                self.stats.refractory_suppressed += 1;
-                break;
+        let len = st.input.len();
+        // The run of active chunks being collected (span-relative), flushed to the active list
+        // when a gap of more than `ACTIVE_GAP` quiescent pixels follows it.
+        let mut run: Option<(usize, usize)> = None;
+        let active = &mut self.active;
+        let mut flag = |st: &SpanState<'_>, base: usize, n: usize, is_active: bool| {
+            if !is_active {
+                return;
             }
-            st.last_ev_us = t as i64;
-            st.l_ref = level;
-            self.stats.signal_events += 1;
-            out.push(RawEvent { t_us: t, x, y, on });
+            match &mut run {
+                Some((_, hi)) if base - *hi <= ACTIVE_GAP => *hi = base + n,
+                _ => {
+                    if let Some(r) = run {
+                        flush_active(st, r, active);
+                    }
+                    run = Some((base, base + n));
+                }
+            }
+        };
+        let mut base = 0;
+        while base + LANES <= len {
+            let a = chunk::<MODE, LANES>(&mut st, base, lp, &mut self.fired);
+            flag(&st, base, LANES, a);
+            base += LANES;
+        }
+        while base + TAIL_LANES <= len {
+            let a = chunk::<MODE, TAIL_LANES>(&mut st, base, lp, &mut self.fired);
+            flag(&st, base, TAIL_LANES, a);
+            base += TAIL_LANES;
+        }
+        while base < len {
+            let a = chunk::<MODE, 1>(&mut st, base, lp, &mut self.fired);
+            flag(&st, base, 1, a);
+            base += 1;
+        }
+        if let Some(r) = run {
+            flush_active(&st, r, active);
         }
     }
 
+    /// The event pass over the chunks the spans flagged since the last one, in pixel order. Their last-event
+    /// times are loaded first, all at once: touched only by events, they are often not in
+    /// cache, and one pixel after the other each miss would stall the pass.
+    fn fire(&mut self, iv: &Interval, out: &mut Vec<RawEvent>) {
+        let mut touch = 0;
+        for &(i, _) in &self.fired {
+            touch ^= self.last_ev_us[i as usize];
+        }
+        self.touch ^= touch;
+        for &(i, x0) in &self.fired {
+            let i = i as usize;
+            let px = Pixel {
+                l_mem: self.l_mem[i],
+                l_ref: &mut self.l_ref[i],
+                c_on: self.c_on[i],
+                c_off: self.c_off[i],
+                last_ev_us: &mut self.last_ev_us[i],
+            };
+            events(px, i as u32, x0, iv, &mut self.stats, out);
+        }
+        self.fired.clear();
+    }
+
     fn noise(&mut self, t0: u64, dt_us: u64, frame: &Frame, out: &mut Vec<RawEvent>) {
-        let n_px = self.px.len() as f64;
+        let n_px = self.l_ref.len() as f64;
         let dt_s = dt_us as f64 * 1e-6;
         for (rate, leak) in [(self.cfg.shot_noise_rate_hz, false), (self.cfg.leak_rate_hz, true)] {
             let lambda = rate * n_px * dt_s;
@@ -355,7 +451,7 @@ impl DvsEmulator {
             }
             let count = Poisson::new(lambda).map(|p| p.sample(&mut self.rng) as u64).unwrap_or(0);
             for _ in 0..count {
-                let i = self.rng.random_range(0..self.px.len());
+                let i = self.rng.random_range(0..self.l_ref.len());
                 let t = t0 + self.rng.random_range(0..dt_us);
                 let on = leak || self.rng.random_bool(0.5);
                 if !leak {
@@ -365,16 +461,162 @@ impl DvsEmulator {
                         continue;
                     }
                 }
-                let last = self.px[i].last_ev_us;
+                let last = self.last_ev_us[i];
                 if (t as i64) - last < self.cfg.refractory_us as i64 && (t as i64) >= last {
                     self.stats.refractory_suppressed += 1;
                     continue;
                 }
-                self.px[i].last_ev_us = last.max(t as i64);
+                self.last_ev_us[i] = last.max(t as i64);
                 self.stats.noise_events += 1;
                 let w = self.width as usize;
                 out.push(RawEvent { t_us: t, x: (i % w) as u16, y: (i / w) as u16, on });
             }
+        }
+    }
+}
+
+/// Updates the `N` pixels of the span from `base` and queues the chunk for the event pass if
+/// one crosses; returns true if one of them must be visited at the next sample.
+#[inline(always)]
+fn chunk<const MODE: u8, const N: usize>(
+    st: &mut SpanState<'_>,
+    base: usize,
+    lp: Lowpass,
+    fired: &mut Fired,
+) -> bool {
+    let c = base..base + N;
+    let ch = Chunk::<N> {
+        input: st.input[c.clone()].try_into().expect("chunk"),
+        l_mem: (&mut st.l_mem[c.clone()]).try_into().expect("chunk"),
+        l_ref: st.l_ref[c.clone()].try_into().expect("chunk"),
+        c_on: st.c_on[c.clone()].try_into().expect("chunk"),
+        c_off: st.c_off[c].try_into().expect("chunk"),
+    };
+    let mut old = [0.0f32; N];
+    let (mut fire, active) = kernel::update::<MODE, N>(lp, ch, &mut old);
+    if fire == 0 {
+        return active;
+    }
+    // The event pass comes after the span (see [`DvsEmulator::fire`]); until then the
+    // chunk counts as active (its pixels still cross).
+    while fire != 0 {
+        let j = fire.trailing_zeros() as usize;
+        fire &= fire - 1;
+        fired.push(((st.start as usize + base + j) as u32, old[j]));
+    }
+    true
+}
+
+/// Copies the normalised `spans` to `out` with each span lengthened to a whole number of
+/// [`LANES`]-pixel chunks (merging it with the next when they then touch; the array's last
+/// span is clipped at `n`). The pixels added are quiescent, so visiting them changes
+/// nothing, and 16 vectorised lanes cost less than the scalar tail they replace.
+fn whole_chunks(spans: &[Span], n: u32, out: &mut Vec<Span>) {
+    let lanes = LANES as u32;
+    let rounded = |s: Span| Span::new(s.start, (s.start + s.len().div_ceil(LANES) as u32 * lanes).min(n));
+    out.clear();
+    for &s in spans {
+        match out.last_mut() {
+            Some(last) if s.start <= last.end => *last = rounded(Span::new(last.start, last.end.max(s.end))),
+            _ => out.push(rounded(s)),
+        }
+    }
+}
+
+/// Quiescent pixels between two active runs of a span below which the runs are kept as one
+/// span (visiting a few quiescent pixels is cheaper than another span).
+const ACTIVE_GAP: usize = 32;
+
+/// Appends the run `lo..hi` of the span's chunks, trimmed to its first and last pixel that
+/// needs a visit, to the active list.
+fn flush_active(st: &SpanState<'_>, (mut lo, mut hi): (usize, usize), active: &mut Vec<Span>) {
+    while lo < hi && !needs_visit(st, lo) {
+        lo += 1;
+    }
+    while hi > lo && !needs_visit(st, hi - 1) {
+        hi -= 1;
+    }
+    span::push_merged(active, Span::new(st.start + lo as u32, st.start + hi as u32));
+}
+
+/// True if pixel `i` of the span must be visited at the next sample even if its input stays:
+/// its low-pass has not settled (settled pixels equal their input exactly) or it still
+/// reaches a threshold (a crossing held back by the refractory period).
+#[inline]
+fn needs_visit(st: &SpanState<'_>, i: usize) -> bool {
+    st.l_mem[i] != st.input[i] || crosses(st.l_mem[i] - st.l_ref[i], st.c_on[i], st.c_off[i])
+}
+
+/// The state of one pixel that the event pass reads and moves.
+struct Pixel<'a> {
+    /// The new (low-passed) log intensity.
+    l_mem: f32,
+    l_ref: &'a mut f32,
+    c_on: f32,
+    c_off: f32,
+    last_ev_us: &'a mut i64,
+}
+
+/// The event pass of pixel `g` (row-major; `x0` = its previous `l_mem`): emits the crossings
+/// of eq. (1) at interpolated times.
+#[inline]
+fn events(px: Pixel<'_>, g: u32, x0: f32, iv: &Interval, stats: &mut DvsStats, out: &mut Vec<RawEvent>) {
+    let x1 = px.l_mem;
+    let diff = x1 - *px.l_ref;
+    if !crosses(diff, px.c_on, px.c_off) {
+        return;
+    }
+    if (iv.t0_us + iv.dt_us) as i64 - *px.last_ev_us < iv.refractory_us {
+        // Every crossing of the interval is at or before its end, so in the dead time: the
+        // loop below would refuse the first and stop. Common for a pixel the ring keeps
+        // crossing, so decided before the interpolation.
+        stats.refractory_suppressed += 1;
+        return;
+    }
+    let (c, on) = if diff > 0.0 { (px.c_on, true) } else { (px.c_off, false) };
+    let n = ((diff.abs() / c) as u32).min(10_000);
+    let sign = if on { 1.0 } else { -1.0 };
+    let span = x1 - x0;
+    // (g + ½)/w is at least ½/w away from an integer: the f64 product floors exactly.
+    let y = ((g as f64 + 0.5) * iv.inv_width) as u32;
+    let x = (g - y * iv.width) as u16;
+    let mut l_ref = *px.l_ref;
+    let mut last_us = *px.last_ev_us;
+    for _ in 0..n {
+        let level = l_ref + sign * c;
+        let frac = if span.abs() > 1e-12 { ((level - x0) / span).clamp(0.0, 1.0) } else { 1.0 };
+        // frac·dt ≥ 0, so adding ½ and truncating rounds to the nearest µs (through i64,
+        // the same value for these non-negative times and a single instruction on x86-64).
+        let t = iv.t0_us + (frac as f64 * iv.dt_us as f64 + 0.5) as i64 as u64;
+        if (t as i64) - last_us < iv.refractory_us {
+            stats.refractory_suppressed += 1;
+            break;
+        }
+        last_us = t as i64;
+        l_ref = level;
+        stats.signal_events += 1;
+        out.push(RawEvent { t_us: t, x, y: y as u16, on });
+    }
+    *px.l_ref = l_ref;
+    *px.last_ev_us = last_us;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn whole_chunks_cover_the_spans_with_whole_chunks_and_stay_normalised() {
+        let n = 100;
+        let spans =
+            [Span::new(0, 3), Span::new(10, 20), Span::new(40, 41), Span::new(60, 61), Span::new(90, 99)];
+        let mut out = Vec::new();
+        whole_chunks(&spans, n, &mut out);
+        // 0..3 → 0..16, meets 10..20 → 0..32; 40..56; 60..61 → 60..76; 90..99 → clipped 90..100.
+        assert_eq!(out, [Span::new(0, 32), Span::new(40, 56), Span::new(60, 76), Span::new(90, 100)]);
+        assert!(span::is_normalized(&out));
+        for s in &spans {
+            assert!(out.iter().any(|o| o.start <= s.start && s.end <= o.end), "{s:?} covered");
         }
     }
 }

@@ -31,8 +31,11 @@ pub struct RenderRateConfig {
     /// Camera motion below which the cached background is reused, px (default 0.02).
     pub bg_tolerance_px: f64,
     /// Also sample at every event-batch end, so each batch is released by the physics step
-    /// that completes it (default true). With false, a slow scene is sampled less often than
-    /// batches are cut and a batch comes out up to one render interval late (cheaper).
+    /// that completes it (default false). With false, samples fall only where the image motion
+    /// needs them and a batch comes out with the first sample at or after its end: up to one
+    /// render interval late (≤ 2.1 ms for the 4 m/s gate at 2 m on a DAVIS346, ≤ 5 ms in a
+    /// still scene at the 200 Hz floor). True removes that latency at the cost of extra
+    /// renders whenever the render interval exceeds the batch span (twice as many at 346×260).
     pub sample_at_batch_end: bool,
 }
 
@@ -43,7 +46,7 @@ impl Default for RenderRateConfig {
             max_rate_hz: 10_000.0,
             max_px_per_step: 1.0,
             bg_tolerance_px: 0.02,
-            sample_at_batch_end: true,
+            sample_at_batch_end: false,
         }
     }
 }

@@ -8,19 +8,49 @@
 //! Speed comes from not re-rendering what cannot have changed. The static part (floor,
 //! walls, lighting) is rendered into a background cache whenever the camera has moved by more
 //! than `bg_tolerance_px` of image motion since the cache was made; otherwise only the pixels
-//! a gate covered in the previous frame or may cover now are redone. "May cover" is found by
-//! stamping squares along the projected tube centre circle, each as wide as the tube's image
-//! plus the spacing of the samples, so that no tube pixel is missed. [`Renderer::render`]
-//! reports which pixels changed so that the DVS only visits those.
+//! a gate may have covered in the previous frame or may cover now are redone, as spans:
+//!
+//! 1. [`gate_spans`] turns each gate's projected geometry into candidate spans per row (a
+//!    provably conservative union of discs, within ~15 % of the pixels actually hit);
+//! 2. [`ring_span`] ray-casts them in an f32 loop that vectorises, leaving only the rays it
+//!    cannot vouch for to the exact f64 path of [`super::ring`];
+//! 3. the previous render's spans are restored from the background cache by slice copies,
+//!    and [`Renderer::output`] reports `previous ∪ current` spans ([`Changed::Spans`]), or
+//!    [`Changed::All`] after a full render, so that the DVS visits only those pixels.
+//!
+//! # Performance
+//!
+//! `cargo bench -p neuronav-sim --bench render_core` (gate head-on at 2 m sliding 2 mm per
+//! render, camera still; best of five on a 2-core VM shared with other builds, ±20 %):
+//!
+//! | preset   | candidates / render | gate pixels | ratio | spans / ray | hit loop / ray | render |
+//! |----------|---------------------|-------------|-------|-------------|----------------|--------|
+//! | davis346 | 9 780               | 8 600       | 1.14  | 1.0 ns      | ~9 ns          | 110 µs |
+//! | hd1280   | 106 700             | 93 300      | 1.14  | 0.2 ns      | ~8–10 ns       | 0.9 ms |
+//!
+//! (Before: stamped squares, 1.85 / 1.54 candidates per gate pixel, f64 casting, sorting:
+//! 42 / 62 ns per ray, 670 µs / 8.8 ms per render.) Depth-only renders save the shading,
+//! ~2 ns per ray. About 0.1 % of the rays take the exact path when the gate is seen from in
+//! front. The 2 ns per ray target is not met: the one-step cylinder costs ~50 SSE2
+//! operations, four divisions and two square roots per ray, and that is what the loop
+//! spends its time on (it is instruction-bound, not latency- or memory-bound).
 
 use nalgebra::{UnitQuaternion, Vector3};
 
+// Parts of the gate rendering, in files of their own next to this one (`camera/`).
+#[path = "gate_spans.rs"]
+pub mod gate_spans;
+#[path = "ring_span.rs"]
+pub mod ring_span;
+
+use self::gate_spans::{GateSpans, RingView};
+use self::ring_span::{CHUNK_PX, RingRays};
 use super::background::Background;
 use super::model::CameraModel;
 use super::ring::LocalTorus;
 use super::scene::Scene;
-use super::shade::ShadeLut;
-use super::span::{Span, push_merged};
+use super::shade::GateShade;
+use super::span::{Span, pixel_count, union_into};
 
 /// One rendered image.
 #[derive(Debug, Clone, PartialEq)]
@@ -71,67 +101,59 @@ pub enum Changed<'a> {
 pub struct RenderStats {
     pub full_renders: u64,
     pub incremental_renders: u64,
+    /// Pixels ray-cast against gates.
     pub ring_rays: u64,
+    /// Of those, the ones the f32 fast path left to the exact f64 path.
+    pub exact_rays: u64,
 }
 
 /// Renderer state for one camera: buffers reused from frame to frame.
 #[derive(Debug, Clone)]
 pub struct Renderer {
     model: CameraModel,
-    xn: Vec<f64>,
-    yn: Vec<f64>,
     frame: Frame,
     bg: Frame,
     background: Background,
     bg_pose: Option<(Vector3<f64>, UnitQuaternion<f64>)>,
     bg_min_depth_m: f64,
     bg_tolerance_px: f64,
-    prev_hits: Vec<u32>,
-    hits: Vec<u32>,
-    candidates: Vec<(u16, u16)>,
-    shade_lut: ShadeLut,
-    changed: Vec<u32>,
+    gate_spans: GateSpans,
+    /// Candidate spans of each gate this render (gate g at `gate_ranges[g]`) and its rays.
+    ring_spans: Vec<Span>,
+    gate_ranges: Vec<(usize, usize)>,
+    gate_rays: Vec<RingRays>,
+    /// Candidate spans of all gates this render, of the last render, and scratch.
+    cur_spans: Vec<Span>,
+    prev_spans: Vec<Span>,
+    spare_spans: Vec<Span>,
     changed_spans: Vec<Span>,
-    cand_stamp: Vec<u32>,
-    chg_stamp: Vec<u32>,
-    stamp_id: u32,
-    samples: Vec<(f64, f64, f64)>,
+    flags: Vec<f32>,
     stats: RenderStats,
     last_full: bool,
     depth_only: bool,
 }
 
-/// Closest depth at which the gate fast path trusts its sampled outline, m.
-const NEAR_M: f64 = 0.05;
-
 impl Renderer {
     /// A renderer for `model`; the background is re-rendered whenever the camera has moved by
     /// more than `bg_tolerance_px` pixels of image motion (0 = on any motion).
     pub fn new(model: CameraModel, bg_tolerance_px: f64) -> Self {
-        let k = model.intrinsics;
-        let xn = (0..model.width).map(|i| (i as f64 + 0.5 - k.cx) / k.fx).collect();
-        let yn = (0..model.height).map(|j| (j as f64 + 0.5 - k.cy) / k.fy).collect();
-        let n = model.pixel_count();
         Renderer {
             model,
-            xn,
-            yn,
             frame: Frame::new(model.width, model.height),
             bg: Frame::new(model.width, model.height),
             background: Background::new(&model),
             bg_pose: None,
             bg_min_depth_m: f64::INFINITY,
             bg_tolerance_px: bg_tolerance_px.max(0.0),
-            prev_hits: Vec::new(),
-            hits: Vec::new(),
-            candidates: Vec::new(),
-            shade_lut: ShadeLut::default(),
-            changed: Vec::new(),
+            gate_spans: GateSpans::default(),
+            ring_spans: Vec::new(),
+            gate_ranges: Vec::new(),
+            gate_rays: Vec::new(),
+            cur_spans: Vec::new(),
+            prev_spans: Vec::new(),
+            spare_spans: Vec::new(),
             changed_spans: Vec::new(),
-            cand_stamp: vec![0; n],
-            chg_stamp: vec![0; n],
-            stamp_id: 0,
-            samples: Vec::new(),
+            flags: vec![0.0; CHUNK_PX],
             stats: RenderStats::default(),
             last_full: true,
             depth_only: false,
@@ -188,145 +210,153 @@ impl Renderer {
         } else {
             self.stats.incremental_renders += 1;
         }
-        // Restore what the gates covered last time; remember which pixels that touched.
-        self.next_stamp();
-        let chg_id = self.stamp_id;
-        self.changed.clear();
-        std::mem::swap(&mut self.prev_hits, &mut self.hits);
-        self.hits.clear();
-        if !full {
-            for &p in &self.prev_hits {
-                let i = p as usize;
-                self.frame.log_i[i] = self.bg.log_i[i];
-                self.frame.depth_m[i] = self.bg.depth_m[i];
-                if self.chg_stamp[i] != chg_id {
-                    self.chg_stamp[i] = chg_id;
-                    self.changed.push(p);
-                }
-            }
-        }
+        // Every gate's candidate spans first (`ring_spans`, gate g at `gate_ranges[g]`).
         let (o, q) = pose;
         let q_ned_to_cam = q.inverse();
+        let light = q_ned_to_cam * scene.lighting.to_light_ned.into_inner();
+        self.ring_spans.clear();
+        self.gate_ranges.clear();
+        self.gate_rays.clear();
+        self.cur_spans.clear();
         for g in &scene.gates {
             let c = q_ned_to_cam * (g.torus.center_ned - o);
             let a = q_ned_to_cam * g.torus.axis_ned.into_inner();
-            let light = q_ned_to_cam * scene.lighting.to_light_ned.into_inner();
-            self.render_gate(c, a, light, g.torus.major_radius_m, g.torus.minor_radius_m, scene, chg_id);
+            let start = self.ring_spans.len();
+            let rays = self.gate_candidates(c, a, light, g.torus.major_radius_m, g.torus.minor_radius_m);
+            let gate = &self.ring_spans[start..];
+            self.stats.ring_rays += pixel_count(gate) as u64;
+            union_into(&self.cur_spans, gate, &mut self.spare_spans);
+            std::mem::swap(&mut self.cur_spans, &mut self.spare_spans);
+            self.gate_ranges.push((start, self.ring_spans.len()));
+            self.gate_rays.push(rays);
         }
-        self.changed.sort_unstable();
-        self.changed_spans.clear();
-        for &p in &self.changed {
-            push_merged(&mut self.changed_spans, Span::new(p, p + 1));
+        // Outside the last render's spans the frame is the background. The first gate writes
+        // every pixel of its spans (hit or background), so only the rest of the last render's
+        // spans is copied back.
+        if !full {
+            let first = self.gate_ranges.first().map_or(&[][..], |&(a, b)| &self.ring_spans[a..b]);
+            difference_into(&self.prev_spans, first, &mut self.spare_spans);
+            for s in &self.spare_spans {
+                self.frame.log_i[s.range()].copy_from_slice(&self.bg.log_i[s.range()]);
+                self.frame.depth_m[s.range()].copy_from_slice(&self.bg.depth_m[s.range()]);
+            }
         }
+        let shade = GateShade::new(&scene.lighting);
+        let w = self.model.width;
+        for (g, &(a, b)) in self.gate_ranges.iter().enumerate() {
+            let rays = &self.gate_rays[g];
+            for s in &self.ring_spans[a..b] {
+                // Spans may cross rows (every-pixel case): cast row by row.
+                let mut start = s.start;
+                while start < s.end {
+                    let (y, x0) = (start / w, start % w);
+                    let end = s.end.min((y + 1) * w);
+                    let range = start as usize..end as usize;
+                    let base =
+                        (g == 0).then(|| (&self.bg.depth_m[range.clone()], &self.bg.log_i[range.clone()]));
+                    let (depth, log_i) =
+                        (&mut self.frame.depth_m[range.clone()], &mut self.frame.log_i[range]);
+                    let flags = &mut self.flags;
+                    let exact = if self.depth_only {
+                        rays.cast::<false>(x0, y, base, depth, log_i, &shade, flags)
+                    } else {
+                        rays.cast::<true>(x0, y, base, depth, log_i, &shade, flags)
+                    };
+                    self.stats.exact_rays += exact as u64;
+                    start = end;
+                }
+            }
+        }
+        if !full {
+            union_into(&self.prev_spans, &self.cur_spans, &mut self.changed_spans);
+        }
+        std::mem::swap(&mut self.prev_spans, &mut self.cur_spans);
         self.last_full = full;
         full
     }
 
-    fn next_stamp(&mut self) {
-        self.stamp_id = self.stamp_id.wrapping_add(1);
-        if self.stamp_id == 0 {
-            self.cand_stamp.fill(0);
-            self.chg_stamp.fill(0);
-            self.stamp_id = 1;
-        }
-    }
-
-    /// Stamps candidate pixels along the projected tube and ray-casts them.
-    #[allow(clippy::too_many_arguments)]
-    fn render_gate(
+    /// Appends one gate's candidate spans to `ring_spans`; returns its rays.
+    fn gate_candidates(
         &mut self,
         c: Vector3<f64>,
         a: Vector3<f64>,
         light_cam: Vector3<f64>,
         major_m: f64,
         minor_m: f64,
-        scene: &Scene,
-        chg_id: u32,
-    ) {
+    ) -> RingRays {
         let k = self.model.intrinsics;
-        let (wi, hi) = (self.model.width as i64, self.model.height as i64);
+        let (w, h) = (self.model.width, self.model.height);
         // Local frame of the torus, expressed in camera coordinates.
         let e1 =
             a.cross(&Vector3::y()).try_normalize(1e-9).unwrap_or_else(|| a.cross(&Vector3::x()).normalize());
         let e2 = a.cross(&e1);
-        let torus = LocalTorus { major_m, minor_m };
+        let view = RingView { center: c, e1, e2, major_m, minor_m };
+        self.gate_spans.build(&view, &k, w, h, &mut self.ring_spans);
         let to_local = |v: &Vector3<f64>| Vector3::new(v.dot(&e1), v.dot(&e2), v.dot(&a));
-        let o_l = to_local(&(-c));
-        let light_l = to_local(&light_cam);
-        let lt = &scene.lighting;
-        // Sample the centre circle densely enough that consecutive samples are ≲ a tube apart.
-        let z_near = (c.z - major_m).max(NEAR_M);
-        let circ_px = std::f64::consts::TAU * major_m * k.fx.max(k.fy) / z_near;
-        let tube_px_far = k.fx.max(k.fy) * minor_m / (c.z + major_m).max(NEAR_M);
-        let n = (circ_px / tube_px_far.max(2.0)).ceil().clamp(32.0, 16384.0) as usize;
-        self.samples.clear();
-        let mut all_pixels = false;
-        for s in 0..n {
-            let phi = std::f64::consts::TAU * s as f64 / n as f64;
-            let p = c + (e1 * phi.cos() + e2 * phi.sin()) * major_m;
-            if p.z - minor_m < NEAR_M {
-                all_pixels = true;
-                break;
-            }
-            let tube_px = k.fx.max(k.fy) * minor_m / (p.z - minor_m);
-            self.samples.push((k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy, tube_px));
-        }
-        self.next_stamp();
-        let id = self.stamp_id;
-        self.candidates.clear();
-        if all_pixels {
-            for y in 0..hi as u16 {
-                self.candidates.extend((0..wi as u16).map(|x| (x, y)));
-            }
-        } else {
-            // Consecutive squares overlap: columns inside the previous square were stamped by
-            // it, so only the rest of each row is visited (same candidates, same order).
-            let mut prev = (0i64, -1i64, 0i64, -1i64);
-            for s in 0..self.samples.len() {
-                let (u, v, tube) = self.samples[s];
-                let (un, vn, _) = self.samples[(s + 1) % self.samples.len()];
-                let (up, vp, _) = self.samples[(s + self.samples.len() - 1) % self.samples.len()];
-                let gap =
-                    ((un - u).powi(2) + (vn - v).powi(2)).max((up - u).powi(2) + (vp - v).powi(2)).sqrt();
-                let h = tube + 0.5 * gap + 1.5;
-                let (x0, x1) = (((u - h).floor() as i64).max(0), ((u + h).ceil() as i64).min(wi - 1));
-                let (y0, y1) = (((v - h).floor() as i64).max(0), ((v + h).ceil() as i64).min(hi - 1));
-                let (px0, px1, py0, py1) = prev;
-                for y in y0..=y1 {
-                    let row = (y * wi) as usize;
-                    let (skip0, skip1) = if y >= py0 && y <= py1 { (px0, px1) } else { (x1 + 1, x1) };
-                    let left = x0..=x1.min(skip0 - 1);
-                    let right = x0.max(skip1 + 1)..=x1;
-                    for x in left.chain(right) {
-                        let idx = row + x as usize;
-                        if self.cand_stamp[idx] != id {
-                            self.cand_stamp[idx] = id;
-                            self.candidates.push((x as u16, y as u16));
-                        }
-                    }
-                }
-                prev = (x0, x1, y0, y1);
-            }
-        }
-        // Ray direction in the local frame is affine in (xn, yn): d = xn·dx + yn·dy + dz.
+        // Ray direction of pixel (x, y) in the local frame: xn·dx + yn·dy + dz.
         let (dx, dy, dz) = (to_local(&Vector3::x()), to_local(&Vector3::y()), to_local(&Vector3::z()));
-        let w = self.model.width as usize;
-        self.stats.ring_rays += self.candidates.len() as u64;
-        self.shade_lut.prepare(lt);
-        for &(col, row) in &self.candidates {
-            let i = row as usize * w + col as usize;
-            let d = dx * self.xn[col as usize] + dy * self.yn[row as usize] + dz;
-            let Some(hit) = torus.intersect(&o_l, &d) else { continue };
-            if hit.t as f32 >= self.frame.depth_m[i] {
-                continue;
+        RingRays {
+            torus: LocalTorus { major_m, minor_m },
+            o: to_local(&(-c)),
+            d00: dx * ((0.5 - k.cx) / k.fx) + dy * ((0.5 - k.cy) / k.fy) + dz,
+            d_col: dx / k.fx,
+            d_row: dy / k.fy,
+            light: to_local(&light_cam),
+        }
+    }
+}
+
+/// Appends `a \ b` to `out` (cleared first); both normalised, and so is the result.
+fn difference_into(a: &[Span], b: &[Span], out: &mut Vec<Span>) {
+    out.clear();
+    let mut j = 0;
+    for s in a {
+        let mut start = s.start;
+        while j < b.len() && b[j].end <= start {
+            j += 1;
+        }
+        let mut k = j;
+        while start < s.end {
+            if k < b.len() && b[k].start < s.end {
+                if b[k].start > start {
+                    out.push(Span::new(start, b[k].start));
+                }
+                start = start.max(b[k].end);
+                k += 1;
+            } else {
+                out.push(Span::new(start, s.end));
+                start = s.end;
             }
-            self.frame.log_i[i] = self.shade_lut.log_i(lt, hit.normal.dot(&light_l));
-            self.frame.depth_m[i] = hit.t as f32;
-            let p = i as u32;
-            self.hits.push(p);
-            if self.chg_stamp[i] != chg_id {
-                self.chg_stamp[i] = chg_id;
-                self.changed.push(p);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::*;
+    use crate::camera::span::is_normalized;
+
+    fn spans() -> impl Strategy<Value = Vec<Span>> {
+        proptest::collection::vec((0u32..200, 1u32..20), 0..20).prop_map(|v| {
+            let mut out = Vec::new();
+            let mut sorted: Vec<Span> = v.into_iter().map(|(s, l)| Span::new(s, s + l)).collect();
+            sorted.sort_by_key(|s| s.start);
+            union_into(&sorted, &[], &mut out);
+            out
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn difference_removes_exactly_the_second_set(a in spans(), b in spans()) {
+            let mut out = Vec::new();
+            difference_into(&a, &b, &mut out);
+            prop_assert!(is_normalized(&out), "{out:?}");
+            let inside = |v: &[Span], p: u32| v.iter().any(|s| s.start <= p && p < s.end);
+            for p in 0..260 {
+                prop_assert_eq!(inside(&out, p), inside(&a, p) && !inside(&b, p), "pixel {}", p);
             }
         }
     }

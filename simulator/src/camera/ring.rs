@@ -6,11 +6,16 @@
 //! ray is intersected with the cylinder tangent to the tube's centre circle at the nearest
 //! point. The straight cylinder departs from the tube by at most travel²/(2R) where the ray
 //! can meet it (travel = how far the ray moves sideways inside the tube's slab); when that
-//! bound is under `ONE_STEP_TOL_M` (1 mm; rays within ~49° of the axis for the default ring)
+//! bound is under `ONE_STEP_TOL_M` (1 mm; rays within ~39.5° of the axis for the default ring,
+//! `tan θ < √(2R·tol)/r`)
 //! one step is the answer, otherwise the cylinder is re-centred on the hit until it converges
 //! and the point is checked against the exact signed distance (within `HIT_EPS_M`). Grazing
 //! rays and anything the fast path cannot vouch for go to sphere tracing on the exact
 //! distance.
+//!
+//! This is the exact f64 path. The renderer's hit loop
+//! ([`super::render::ring_span`]) computes the one-step case in f32 for whole spans of
+//! pixels and sends here only the rays outside that regime or too close to call.
 
 use nalgebra::Vector3;
 

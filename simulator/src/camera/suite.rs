@@ -3,10 +3,10 @@
 //! [`SensorSuite::step`] is called once per physics step with the new time, vehicle state and
 //! world. Between the previous call and this one it renders as many DVS samples as the image
 //! motion needs ([`super::rate`]), interpolating the vehicle's pose (linear position, slerped
-//! attitude) and placing the gates exactly at each sample's time; by default it also samples
-//! at every batch end, so each event batch is released by the step that completes it (with
-//! `render.sample_at_batch_end = false` a batch can come out up to one render interval late,
-//! at most 5 ms at the 200 Hz floor). When due, it also captures a depth image. Pure: no
+//! attitude) and placing the gates exactly at each sample's time. An event batch is released
+//! by the step whose sample reaches its end, so by default it comes out up to one render
+//! interval late (at most 5 ms at the 200 Hz floor); `render.sample_at_batch_end = true` adds
+//! a sample at every batch end to release each batch on time. When due, it also captures a depth image. Pure: no
 //! clock, no I/O; the same seed, config and inputs give the same outputs.
 
 use nalgebra::{UnitQuaternion, Vector3};
@@ -66,6 +66,8 @@ pub struct SensorSuite {
     scene: Scene,
     prev: Option<(u64, VehicleState)>,
     t_render_us: u64,
+    /// When the next DVS sample is due, µs.
+    next_sample_us: u64,
     depth_next_us: u64,
     depth_spare: Vec<u16>,
     stats: SuiteStats,
@@ -117,6 +119,7 @@ impl SensorSuite {
             scene: Scene::default(),
             prev: None,
             t_render_us: 0,
+            next_sample_us: 0,
             depth_next_us: 0,
             depth_spare: Vec::new(),
             stats: SuiteStats::default(),
@@ -169,17 +172,12 @@ impl SensorSuite {
         };
         if let Some(h) = &mut self.dvs {
             // Render whenever the next sample time has been reached; samples need not fall on
-            // physics steps (a slow scene is sampled less often than the physics runs).
+            // physics steps (a slow scene is sampled less often than the physics runs). The
+            // interval after a sample is set by the image speed at that sample, so steps
+            // without a sample cost only this comparison.
             let frac = |t: u64| ((t as f64 - t_prev_us as f64) / (t_us - t_prev_us) as f64).clamp(0.0, 1.0);
             loop {
-                let s_now = interpolate(&prev_state, state, frac(self.t_render_us));
-                let motion = camera_motion(&self.dvs_model, &s_now);
-                let speed = peak_image_speed_px_s(&self.dvs_model, &motion, &self.scene, h.renderer.frame());
-                let mut t_next = (self.t_render_us + h.rate.interval_us(speed)).max(t_prev_us);
-                let batch_end = h.batcher.next_start_us() + self.cfg.dvs.batch_span_us as u64;
-                if h.rate.sample_at_batch_end && batch_end > self.t_render_us {
-                    t_next = t_next.min(batch_end);
-                }
+                let t_next = self.next_sample_us.max(t_prev_us);
                 if t_next > t_us {
                     break;
                 }
@@ -191,6 +189,7 @@ impl SensorSuite {
                 h.emulator.process(t_next, frame, changed, h.batcher.pending_mut());
                 self.t_render_us = t_next;
                 self.stats.dvs_renders += 1;
+                self.next_sample_us = next_sample_us(h, &self.dvs_model, &self.cfg, &s_next, &self.scene, t_next);
             }
             // A batch is complete once the emulator has been sampled up to its end.
             h.batcher.drain_complete(self.t_render_us, &mut out.event_batches);
@@ -217,6 +216,7 @@ impl SensorSuite {
                 t_us,
             );
             self.stats.dvs_renders += 1;
+            self.next_sample_us = next_sample_us(h, &self.dvs_model, &self.cfg, state, &self.scene, t_us);
         }
     }
 
@@ -242,6 +242,28 @@ impl SensorSuite {
         out.depth = Some((header, buf));
         self.stats.depth_frames += 1;
     }
+}
+
+/// The time of the sample after one taken at `t_us` in state `s`: at most `max_px_per_step`
+/// of image motion later, and no later than the current batch's end when batches are to be
+/// released on time.
+fn next_sample_us(
+    h: &DvsHead,
+    model: &CameraModel,
+    cfg: &SensorsConfig,
+    s: &VehicleState,
+    scene: &Scene,
+    t_us: u64,
+) -> u64 {
+    let motion = camera_motion(model, s);
+    let speed = peak_image_speed_px_s(model, &motion, scene, h.renderer.frame());
+    let mut t_next = t_us + h.rate.interval_us(speed);
+    if h.rate.sample_at_batch_end {
+        // Batches tile time at multiples of their span: the first boundary after `t_us`.
+        let span_us = cfg.dvs.batch_span_us.max(1) as u64;
+        t_next = t_next.min((t_us / span_us + 1) * span_us);
+    }
+    t_next
 }
 
 /// Vehicle state between `a` (frac 0) and `b` (frac 1): position and velocity linear,

@@ -6,18 +6,31 @@
 //! be smaller than about two pixels fade out (a cheap level of detail standing in for the
 //! pixel's area integration), so distant surfaces do not alias into flicker. Deterministic:
 //! the same seed and point give the same albedo. Not a general material system.
+//!
+//! [`albedo`] is the exact reference (f64, hashes every lattice corner). The background
+//! renderer uses [`lattice`] instead: the same lattice values, hashed once into tables and
+//! evaluated in f32, and [`fast_ln`] for the log intensity.
+
+pub mod lattice;
 
 /// Albedo range of textured surfaces (linear reflectance).
 pub const ALBEDO_MIN: f64 = 0.08;
 pub const ALBEDO_MAX: f64 = 0.6;
 
 /// Cell sizes of the octaves and of the checkerboard, m.
-const COARSE_CELL_M: f64 = 0.5;
-const FINE_CELL_M: f64 = 0.12;
-const CHECKER_M: f64 = 1.0;
+pub const COARSE_CELL_M: f64 = 0.5;
+pub const FINE_CELL_M: f64 = 0.12;
+pub const CHECKER_M: f64 = 1.0;
+/// Amplitudes of the octaves and of the checkerboard (in units of the albedo range).
+pub const COARSE_AMP: f64 = 0.6;
+pub const FINE_AMP: f64 = 0.4;
+pub const CHECKER_AMP: f64 = 0.15;
+/// Seed perturbation of the fine octave.
+pub const FINE_SEED_XOR: u64 = 0xF1;
 
+/// The lattice value at integer point `(ix, iy)`, in `[0, 1)`.
 #[inline(always)]
-fn hash2(seed: u64, ix: i64, iy: i64) -> f64 {
+pub fn hash2(seed: u64, ix: i64, iy: i64) -> f64 {
     let mut z = seed
         ^ (ix as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
         ^ (iy as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
@@ -66,18 +79,44 @@ pub fn albedo(seed: u64, s: f64, t: f64, footprint_m: f64) -> f64 {
     let w_check = lod_weight(CHECKER_M, inv_fp);
     let mut n = 0.5;
     if w_coarse > 0.0 {
-        n += w_coarse * 0.6 * (value_noise(seed, s * (1.0 / COARSE_CELL_M), t * (1.0 / COARSE_CELL_M)) - 0.5);
+        n += w_coarse
+            * COARSE_AMP
+            * (value_noise(seed, s * (1.0 / COARSE_CELL_M), t * (1.0 / COARSE_CELL_M)) - 0.5);
     }
     if w_fine > 0.0 {
-        n +=
-            w_fine * 0.4 * (value_noise(seed ^ 0xF1, s * (1.0 / FINE_CELL_M), t * (1.0 / FINE_CELL_M)) - 0.5);
+        n += w_fine
+            * FINE_AMP
+            * (value_noise(seed ^ FINE_SEED_XOR, s * (1.0 / FINE_CELL_M), t * (1.0 / FINE_CELL_M)) - 0.5);
     }
     if w_check > 0.0 {
         let cs = floor_fast(s * (1.0 / CHECKER_M)) as i64 + floor_fast(t * (1.0 / CHECKER_M)) as i64;
-        n += w_check * if cs & 1 == 0 { 0.15 } else { -0.15 };
+        n += w_check * if cs & 1 == 0 { CHECKER_AMP } else { -CHECKER_AMP };
     }
     ALBEDO_MIN + (ALBEDO_MAX - ALBEDO_MIN) * n.clamp(0.0, 1.0)
 }
+
+/// Natural logarithm of a positive, finite, normal `x`, written so that loops over slices
+/// vectorise (bit manipulation and one division, no libm call, no branch): `x = 2^e·m` with
+/// `m ∈ [√½, √2)`, `ln m = 2·atanh(s)`, `s = (m−1)/(m+1)`, `|s| ≤ 0.1716`, by its series up
+/// to `s⁷/7`. Truncation error ≤ 2·s⁹/9 ≤ 3e-8; with f32 rounding the result is within
+/// [`FAST_LN_MAX_ERR`] + 2.4e-7·|ln x| (two f32 ulps of the result) of `x.ln()` for
+/// `x ∈ [1e-30, 1e30]`, i.e. within 1e-6 for the albedo × shade values the renderer feeds it
+/// (tested). Not for 0, subnormals, infinities or NaN.
+#[inline(always)]
+pub fn fast_ln(x: f32) -> f32 {
+    let bits = x.to_bits();
+    // Bias the exponent split by √2 so the mantissa lands in [√½, √2).
+    let adj = bits.wrapping_sub(0x3F35_04F3); // bits of √½
+    let e = (adj as i32) >> 23;
+    let m = f32::from_bits(bits.wrapping_sub((e as u32) << 23));
+    let s = (m - 1.0) / (m + 1.0);
+    let s2 = s * s;
+    let poly = 2.0 + s2 * (2.0 / 3.0 + s2 * (2.0 / 5.0 + s2 * (2.0 / 7.0)));
+    e as f32 * std::f32::consts::LN_2 + s * poly
+}
+
+/// Bound on `|fast_ln(x) − ln(x)|`, ln units (1/10 000 of a typical DVS threshold).
+pub const FAST_LN_MAX_ERR: f32 = 5e-7;
 
 #[cfg(test)]
 mod tests {
@@ -104,6 +143,28 @@ mod tests {
         for x in [-2.5, -2.0, -1e-9, 0.0, 1e-9, 0.999, 1.0, 7.3, -1e12 - 0.5, 3e12 + 0.25] {
             assert_eq!(floor_fast(x), x.floor(), "{x}");
         }
+    }
+
+    #[test]
+    fn fast_ln_is_within_its_bound() {
+        let mut worst: f64 = 0.0;
+        let mut x = 1e-30f32;
+        while x < 1e30 {
+            for k in 0..64 {
+                let v = x * (1.0 + k as f32 / 64.0);
+                let exact = (v as f64).ln();
+                let err = (fast_ln(v) as f64 - exact).abs() - 2.4e-7 * exact.abs();
+                worst = worst.max(err);
+            }
+            x *= 2.0;
+        }
+        // The albedo × shade range the renderer feeds it, densely.
+        for k in 0..=100_000 {
+            let v = 0.01 + 0.99 * k as f32 / 100_000.0;
+            worst = worst.max((fast_ln(v) as f64 - (v as f64).ln()).abs());
+        }
+        assert!(worst < FAST_LN_MAX_ERR as f64, "worst {worst}");
+        assert_eq!(fast_ln(1.0), 0.0);
     }
 
     #[test]

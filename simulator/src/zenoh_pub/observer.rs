@@ -251,7 +251,9 @@ mod tests {
         let get = |s: Stream| drain(&ends[s.index()].0);
         let (dvs, depth, truth, health) =
             (get(Stream::Dvs), get(Stream::Depth), get(Stream::Truth), get(Stream::Health));
-        assert_eq!(dvs.len(), 100, "one batch per ms");
+        // One batch per ms, each released by the first render sample at or after its end (the
+        // gate moves 324 px/s here: a sample every ~3 ms, so the last ≤ 3 batches may be due).
+        assert!((97..=100).contains(&dvs.len()), "one batch per ms: {}", dvs.len());
         let mut events = 0;
         for (i, b) in dvs.iter().enumerate() {
             let v = EventBatchView::parse(b).unwrap();

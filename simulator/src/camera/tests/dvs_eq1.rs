@@ -2,6 +2,7 @@
 
 use crate::camera::dvs::{DvsConfig, DvsEmulator, RawEvent};
 use crate::camera::render::{Changed, Frame};
+use crate::camera::span::{self, Span};
 
 const W: u32 = 64;
 const H: u32 = 4;
@@ -167,4 +168,126 @@ fn lowpass_delays_and_smooths_a_step() {
     // τ = 1/(2π·300) = 0.53 ms: the first crossing (20 % of the step) at ≈ τ·ln(1/0.8) ≈ 0.12 ms,
     // the last (100 %·(1 - 1/11)) at ≈ τ·ln(11) ≈ 1.3 ms.
     assert!(px[0] <= 200 && (1000..=1700).contains(&px[4]), "{px:?}");
+}
+
+/// A bright disc of radius 5 px at `(cx, cy)` on a textured dark background, `w`×`h`.
+fn disc_frame(w: u32, h: u32, cx: f64, cy: f64) -> Frame {
+    let log_i = (0..w * h)
+        .map(|i| {
+            let (x, y) = ((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+            let bg = -2.5 + 0.3 * ((i * 7 % 13) as f64 / 13.0);
+            let r = ((x - cx).powi(2) + (y - cy).powi(2)).sqrt();
+            // Soft edge over one pixel: partial coverage, so intensities cross thresholds at
+            // all sorts of times.
+            let cov = (5.5 - r).clamp(0.0, 1.0);
+            (bg.exp() * (1.0 - cov) + 0.8 * cov).ln() as f32
+        })
+        .collect();
+    Frame::from_log(w, h, log_i)
+}
+
+/// The row runs of pixels that differ between `a` and `b`, widened by `pad` px (clipped to
+/// the row), as the renderer would report them.
+fn changed_spans(a: &Frame, b: &Frame, pad: u32) -> Vec<Span> {
+    let mut spans: Vec<Span> = Vec::new();
+    for y in 0..a.height {
+        for x in 0..a.width {
+            let i = (y * a.width + x) as usize;
+            if a.log_i[i] != b.log_i[i] {
+                let row = y * a.width;
+                let s = Span::new(row + x.saturating_sub(pad), row + (x + pad + 1).min(a.width));
+                span::push_merged(&mut spans, s);
+            }
+        }
+    }
+    spans
+}
+
+#[test]
+fn span_processing_gives_exactly_the_events_of_whole_array_processing() {
+    let (w, h) = (80u32, 24u32);
+    let presets = [
+        ("realistic", DvsConfig { leak_rate_hz: 5.0, shot_noise_rate_hz: 5.0, ..DvsConfig::realistic() }),
+        ("clean + refractory", DvsConfig { refractory_us: 700, ..DvsConfig::clean() }),
+        ("constant low-pass", DvsConfig { lowpass_intensity_dependent: false, ..DvsConfig::realistic() }),
+    ];
+    for (name, cfg) in presets {
+        for pad in [0, 3] {
+            let mut all = DvsEmulator::new(cfg, w, h, 21);
+            let mut spans = DvsEmulator::new(cfg, w, h, 21);
+            let (mut ev_all, mut ev_spans) = (Vec::new(), Vec::new());
+            let mut prev = disc_frame(w, h, 10.0, 12.0);
+            all.process(0, &prev, Changed::All, &mut ev_all);
+            spans.process(0, &prev, Changed::All, &mut ev_spans);
+            let mut t = 0;
+            for k in 1..=150u64 {
+                // Irregular steps; the disc moves, pauses (frames equal: no spans at all)
+                // and comes back, so low-passed and refractory pixels outlive their spans.
+                t += 300 + (k * 37 % 500);
+                let cx =
+                    if (60..90).contains(&k) { 40.0 } else { 10.0 + 60.0 * ((k as f64 * 0.02).sin()).abs() };
+                let frame = disc_frame(w, h, cx, 12.0 + 4.0 * (k as f64 * 0.05).cos());
+                let changed = changed_spans(&prev, &frame, pad);
+                all.process(t, &frame, Changed::All, &mut ev_all);
+                spans.process(t, &frame, Changed::Spans(&changed), &mut ev_spans);
+                prev = frame;
+            }
+            assert!(ev_all.len() > 1000, "{name}: {} events", ev_all.len());
+            assert_eq!(ev_all, ev_spans, "{name}, pad {pad}: same events in the same order");
+            let (sa, ss) = (all.stats(), spans.stats());
+            assert_eq!(
+                (sa.signal_events, sa.noise_events, sa.refractory_suppressed),
+                (ss.signal_events, ss.noise_events, ss.refractory_suppressed),
+                "{name}"
+            );
+            let ratio = ss.pixels_processed as f64 / sa.pixels_processed as f64;
+            assert!(ratio < 0.5, "{name}: spans visit fewer pixels ({ratio:.2} of all)");
+            for y in 0..h {
+                for x in 0..w {
+                    assert_eq!(all.low_passed(x, y), spans.low_passed(x, y), "{name}: pixel ({x}, {y})");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn active_spans_keep_a_low_passed_pixel_updated_until_it_settles() {
+    let cfg = DvsConfig { lowpass_cutoff_hz: 300.0, lowpass_intensity_dependent: true, ..DvsConfig::clean() };
+    let mut dvs = DvsEmulator::new(cfg, W, H, 1);
+    let mut reference = DvsEmulator::new(cfg, W, H, 1);
+    let mut out = Vec::new();
+    let mut out_ref = Vec::new();
+    let mut log_i = vec![-2.0f32; (W * H) as usize];
+    let dark = Frame::from_log(W, H, log_i.clone());
+    dvs.process(0, &dark, Changed::All, &mut out);
+    reference.process(0, &dark, Changed::All, &mut out_ref);
+    // One pixel, (37, 2), steps up; only the first sample after the step reports it.
+    let px = (2 * W + 37) as usize;
+    log_i[px] = -0.5;
+    let step = Frame::from_log(W, H, log_i);
+    dvs.process(500, &step, Changed::Spans(&[Span::new(px as u32, px as u32 + 1)]), &mut out);
+    reference.process(500, &step, Changed::All, &mut out_ref);
+    let mut settled_at = None;
+    for k in 2..=400u64 {
+        let active = dvs.active_spans().to_vec();
+        assert!(span::is_normalized(&active));
+        if settled_at.is_none() {
+            assert!(active.iter().any(|s| s.range().contains(&px)), "sample {k}: pixel dropped: {active:?}");
+            assert!(span::pixel_count(&active) <= 1, "only the pixel that changed is active: {active:?}");
+        }
+        dvs.process(k * 500, &step, Changed::Spans(&[]), &mut out);
+        reference.process(k * 500, &step, Changed::All, &mut out_ref);
+        assert_eq!(dvs.low_passed(37, 2), reference.low_passed(37, 2), "sample {k}");
+        if settled_at.is_none() && dvs.low_passed(37, 2) == -0.5 {
+            settled_at = Some(k);
+        }
+    }
+    // At full intensity τ = 0.53 ms; e^-0.5 ≈ 0.61, so τ_eff ≈ 0.87 ms: 1.5 ln-units settle to
+    // 2e-3 in ≈ 0.87·ln(750) ≈ 5.8 ms, about 12 samples.
+    let k = settled_at.expect("the pixel settles");
+    assert!((8..=30).contains(&k), "settled at sample {k}");
+    assert!(dvs.active_spans().is_empty(), "nothing left to update: {:?}", dvs.active_spans());
+    assert_eq!(out.len(), 7, "floor(1.5 / 0.2) crossings: {out:?}");
+    assert_eq!(out, out_ref);
 }

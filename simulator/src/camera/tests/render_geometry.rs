@@ -4,10 +4,15 @@ use nalgebra::Vector3;
 
 use super::{hovering, ring_scene};
 use crate::camera::model::CameraModel;
-use crate::camera::render::Renderer;
-use crate::camera::scene::Wall;
+use crate::camera::render::ring_span::{CHUNK_PX, RingRays};
+use crate::camera::render::{Changed, Renderer};
+use crate::camera::ring::LocalTorus;
+use crate::camera::scene::{Lighting, Scene, SceneGate, Wall};
+use crate::camera::shade::GateShade;
+use crate::camera::span::{is_normalized, pixel_count};
 use crate::camera::suite::gate_bbox_px;
 use crate::world::geometry::Aabb;
+use crate::world::geometry::Torus;
 
 /// Ring pixels (centre coordinates and depth): depth within the tube's depth range at `d` m.
 fn ring_pixels(cam: &CameraModel, r: &Renderer, d: f32) -> Vec<(f64, f64, f32)> {
@@ -144,4 +149,213 @@ fn ring_close_to_the_camera_and_edge_on_still_renders() {
     r.render(&pose, &scene);
     let z = r.frame().depth(173, 130);
     assert!((z - (3.0 - 0.9)).abs() < 2e-3, "edge-on: near tube at 2.1 m, got {z}");
+}
+
+/// Every pixel whose ray the exact f64 intersection finds hitting a gate, by brute force.
+fn exact_hits(
+    cam: &CameraModel,
+    pose: &(Vector3<f64>, nalgebra::UnitQuaternion<f64>),
+    scene: &Scene,
+) -> Vec<u32> {
+    let q_ned_to_cam = pose.1.inverse();
+    let mut hits = Vec::new();
+    for g in &scene.gates {
+        let c = q_ned_to_cam * (g.torus.center_ned - pose.0);
+        let a = q_ned_to_cam * g.torus.axis_ned.into_inner();
+        // Any frame around the axis will do: the torus is symmetric about it.
+        let e1 = a.cross(&Vector3::new(0.3, 0.9, 0.1)).normalize();
+        let e2 = a.cross(&e1);
+        let to_local = |v: &Vector3<f64>| Vector3::new(v.dot(&e1), v.dot(&e2), v.dot(&a));
+        let torus = LocalTorus { major_m: g.torus.major_radius_m, minor_m: g.torus.minor_radius_m };
+        let o = to_local(&(-c));
+        for y in 0..cam.height {
+            for x in 0..cam.width {
+                let d = to_local(&cam.ray(x as f64 + 0.5, y as f64 + 0.5));
+                if torus.intersect(&o, &d).is_some() {
+                    hits.push(y * cam.width + x);
+                }
+            }
+        }
+    }
+    hits.sort_unstable();
+    hits.dedup();
+    hits
+}
+
+fn gate(center_ned: Vector3<f64>, axis_ned: Vector3<f64>) -> SceneGate {
+    SceneGate {
+        id: 0,
+        torus: Torus {
+            center_ned,
+            axis_ned: nalgebra::Unit::new_normalize(axis_ned),
+            major_radius_m: 0.85,
+            minor_radius_m: 0.05,
+        },
+        vel_ned: Vector3::zeros(),
+    }
+}
+
+#[test]
+fn candidate_spans_contain_every_pixel_the_exact_intersection_hits() {
+    let x = Vector3::x();
+    let tilted = Vector3::new(40f64.to_radians().cos(), 40f64.to_radians().sin(), 0.0);
+    let cases: Vec<(&str, Vec<SceneGate>)> = vec![
+        ("head-on at 2 m", vec![gate(Vector3::new(2.0, 0.0, -1.5), x)]),
+        ("near the top-right corner, partly outside", vec![gate(Vector3::new(3.0, 1.3, -2.6), x)]),
+        ("tilted 40°", vec![gate(Vector3::new(2.5, -0.3, -1.4), tilted)]),
+        ("at 0.5 m, tube through the image centre", vec![gate(Vector3::new(0.5, 0.85, -1.5), x)]),
+        ("mostly outside on the left", vec![gate(Vector3::new(2.0, -2.0, -1.5), x)]),
+        (
+            "two gates",
+            vec![gate(Vector3::new(2.0, -0.5, -1.5), x), gate(Vector3::new(3.5, 0.6, -1.2), tilted)],
+        ),
+    ];
+    for cam in [CameraModel::davis346(), CameraModel::vga640()] {
+        let pose = cam.pose_in_world(&hovering(Vector3::new(0.0, 0.0, -1.5)));
+        for (name, gates) in &cases {
+            let mut scene = ring_scene(Vector3::zeros());
+            scene.gates = gates.clone();
+            // Second render of a still scene: incremental, changed = last ∪ this render's spans.
+            let mut r = Renderer::new(cam, 1.0);
+            r.render(&pose, &scene);
+            assert!(!r.render(&pose, &scene), "{name}: incremental");
+            let Changed::Spans(spans) = r.output().1 else { panic!("{name}: spans expected") };
+            assert!(is_normalized(spans), "{name}: {spans:?}");
+            let hits = exact_hits(&cam, &pose, &scene);
+            assert!(hits.len() > 300, "{name}: the gate is in view ({} hits)", hits.len());
+            let mut k = 0;
+            for &p in &hits {
+                while k < spans.len() && spans[k].end <= p {
+                    k += 1;
+                }
+                assert!(
+                    k < spans.len() && spans[k].start <= p,
+                    "{name} ({}): hit pixel ({}, {}) not a candidate",
+                    cam.width,
+                    p % cam.width,
+                    p / cam.width
+                );
+            }
+            // Each gate's candidates are ray-cast (and counted) separately; spans are their union.
+            let rays = r.stats().ring_rays / 2;
+            if gates.len() == 1 {
+                assert_eq!(rays as usize, pixel_count(spans), "{name}: ring_rays counts candidates");
+            } else {
+                assert!(rays as usize >= pixel_count(spans), "{name}: union of the gates' candidates");
+            }
+            if *name == "head-on at 2 m" {
+                let ratio = rays as f64 / hits.len() as f64;
+                assert!(ratio < 1.3, "{name}: {rays} candidates for {} hits", hits.len());
+            }
+        }
+    }
+}
+
+#[test]
+fn fast_path_agrees_with_the_exact_path_over_a_dense_fan() {
+    let cam = CameraModel::hd1280();
+    let k = cam.intrinsics;
+    let shade = GateShade::new(&Lighting::default());
+    let light = Vector3::new(-0.3, -0.4, -1.0).normalize();
+    // Camera frame = torus frame rotated by `tilt` about x; ring centre in camera coordinates.
+    let cases = [
+        ("head-on at 2 m", Vector3::new(0.1, 0.05, 2.0), 0.0),
+        ("off-axis at 3 m", Vector3::new(1.2, -0.6, 3.0), 0.0),
+        ("tilted 30° at 2.5 m", Vector3::new(-0.2, 0.1, 2.5), 30.0),
+        ("at 0.5 m", Vector3::new(0.0, 0.85, 0.5), 0.0),
+        ("tilted 50° at 1.5 m", Vector3::new(0.3, 0.0, 1.5), 50.0),
+    ];
+    for (name, c, tilt_deg) in cases {
+        let rot = nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), f64::to_radians(tilt_deg));
+        // Local axes (torus frame) of the camera's x, y, z and of the camera centre.
+        let (lx, ly, lz) = (rot * Vector3::x(), rot * Vector3::y(), rot * Vector3::z());
+        let rays = RingRays {
+            torus: LocalTorus { major_m: 0.85, minor_m: 0.05 },
+            o: rot * (-c),
+            d00: lx * ((0.5 - k.cx) / k.fx) + ly * ((0.5 - k.cy) / k.fy) + lz,
+            d_col: lx / k.fx,
+            d_row: ly / k.fy,
+            light,
+        };
+        let (mut fast_hits, mut flagged_hits, mut misses) = (0, 0, 0);
+        let mut flags = [0.0f32; CHUNK_PX];
+        for y in (0..cam.height).step_by(3) {
+            for x0 in (0..cam.width).step_by(CHUNK_PX) {
+                let n = CHUNK_PX.min((cam.width - x0) as usize);
+                let (mut depth, mut log_i) = (vec![f32::INFINITY; n], vec![0.0f32; n]);
+                rays.fast_chunk::<true>(x0, y, None, &mut depth, &mut log_i, &shade, &mut flags[..n]);
+                for i in 0..n {
+                    let exact = rays.exact(x0 + i as u32, y, &shade);
+                    if flags[i] != 0.0 {
+                        flagged_hits += usize::from(exact.is_some());
+                        continue;
+                    }
+                    match exact {
+                        None => {
+                            assert_eq!(
+                                depth[i],
+                                f32::INFINITY,
+                                "{name}: ({}, {y}) fast hit, exact miss",
+                                x0 + i as u32
+                            );
+                            misses += 1;
+                        }
+                        Some((t, li)) => {
+                            fast_hits += 1;
+                            let tol = (1e-4 * t).max(1e-4);
+                            assert!(
+                                (depth[i] - t).abs() <= tol,
+                                "{name}: ({}, {y}) depth {} vs {t}",
+                                x0 + i as u32,
+                                depth[i]
+                            );
+                            assert!(
+                                (log_i[i] - li).abs() <= 1e-4,
+                                "{name}: ({}, {y}) log_i {} vs {li}",
+                                x0 + i as u32,
+                                log_i[i]
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        assert!(fast_hits > 2000 && misses > 2000, "{name}: {fast_hits} fast hits, {misses} misses");
+        if tilt_deg == 0.0 {
+            // Seen from in front, only a sliver at the silhouette is left to the exact path.
+            assert!(flagged_hits * 50 < fast_hits, "{name}: {flagged_hits} flagged vs {fast_hits} fast hits");
+        }
+    }
+}
+
+#[test]
+fn incremental_render_equals_full_render_with_two_overlapping_gates() {
+    let cam = CameraModel::davis346();
+    let pose = cam.pose_in_world(&hovering(Vector3::new(0.0, 0.0, -1.5)));
+    let tilted = Vector3::new(1.0, 0.5, 0.2);
+    let mut inc = Renderer::new(cam, 0.02);
+    for k in 0..30 {
+        let mut scene = ring_scene(Vector3::zeros());
+        scene.gates = vec![
+            gate(Vector3::new(2.0, -0.4 + 0.01 * k as f64, -1.5), Vector3::x()),
+            gate(Vector3::new(3.0, 0.5 - 0.02 * k as f64, -1.3), tilted),
+        ];
+        inc.render(&pose, &scene);
+        let mut fresh = Renderer::new(cam, 0.0);
+        fresh.render(&pose, &scene);
+        assert_eq!(inc.frame(), fresh.frame(), "step {k}");
+        // Moving away: a step with one gate only, then none.
+        if k == 29 {
+            scene.gates.truncate(1);
+            inc.render(&pose, &scene);
+            let mut fresh = Renderer::new(cam, 0.0);
+            fresh.render(&pose, &scene);
+            assert_eq!(inc.frame(), fresh.frame(), "one gate left");
+            scene.gates.clear();
+            inc.render(&pose, &scene);
+            let mut fresh = Renderer::new(cam, 0.0);
+            fresh.render(&pose, &scene);
+            assert_eq!(inc.frame(), fresh.frame(), "no gate left");
+        }
+    }
 }

@@ -45,6 +45,7 @@ fn run(
 fn still_camera_still_world_clean_gives_no_events_and_batches_tile_time() {
     let mut cfg = SensorsConfig::default();
     cfg.dvs.model.preset = DvsPreset::Clean;
+    cfg.dvs.render.sample_at_batch_end = true;
     let (batches, depth) = run(&cfg, 1, &mut world(0.0, 3.0), 200);
     assert_eq!(batches.len(), 200);
     assert!(batches.iter().all(|b| b.1.is_empty()));
@@ -52,7 +53,8 @@ fn still_camera_still_world_clean_gives_no_events_and_batches_tile_time() {
         assert_eq!((h.seq, h.t_start_us, h.span_us), (k as u32, k as u64 * 1000, 1000));
     }
     assert_eq!(depth, 7, "30 Hz over 0.2 s: frames at 0, 33, 67, 100, 133, 167, 200 ms");
-    // Sampling only as the motion needs (200 Hz here): batches still tile time, some late.
+    // Sampling only as the motion needs (the default; 200 Hz here): batches still tile time,
+    // some come out late.
     cfg.dvs.render.sample_at_batch_end = false;
     let (lazy, _) = run(&cfg, 1, &mut world(0.0, 3.0), 203);
     assert!((200..=203).contains(&lazy.len()), "{}", lazy.len());
