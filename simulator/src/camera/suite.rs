@@ -189,7 +189,8 @@ impl SensorSuite {
                 h.emulator.process(t_next, frame, changed, h.batcher.pending_mut());
                 self.t_render_us = t_next;
                 self.stats.dvs_renders += 1;
-                self.next_sample_us = next_sample_us(h, &self.dvs_model, &self.cfg, &s_next, &self.scene, t_next);
+                self.next_sample_us =
+                    next_sample_us(h, &self.dvs_model, &self.cfg, &s_next, &self.scene, t_next);
             }
             // A batch is complete once the emulator has been sampled up to its end.
             h.batcher.drain_complete(self.t_render_us, &mut out.event_batches);
