@@ -11,17 +11,25 @@
 //! Run: `cargo bench -p neuronav-sim --bench background_core` (a name filter such as
 //! `hd1280` restricts both kinds of rows).
 //!
-//! Measured (CPU ns per pixel, best of five, shared 2-core x86-64 VM; before → after the
-//! row-wise f32 renderer, lattice tables and counter-based depth noise):
+//! `BG_BENCH_CALLS=N` makes each ns/pixel row a fixed N calls and skips criterion (for
+//! `perf record` and for quick repeated runs: take the best of several on a busy machine).
 //!
-//! | row                              | before | after |
-//! |----------------------------------|--------|-------|
-//! | background davis346 texture + ln | 74     | 12    |
-//! | background davis346 depth only   | 28     | 4.1   |
-//! | background hd1280 texture + ln   | 78     | 11    |
-//! | background hd1280 depth only     | 26     | 3.0   |
-//! | depth 320×240 noise + mm         | –      | 1.5   |
-//! | depth 320×240 capture, still     | 15     | 2.2   |
+//! Measured (CPU ns per pixel, best of five to seven, shared 2-core x86-64-v3 VM; before →
+//! round 1 (row-wise f32 renderer, lattice tables, counter-based depth noise) → round 2
+//! (AVX2; branch-free table copy pass, per-render box/row set-up, vectorised run search)):
+//!
+//! | row                              | before | round 1 | round 2 |
+//! |----------------------------------|--------|---------|---------|
+//! | background davis346 texture + ln | 74     | 12      | 5.5     |
+//! | background davis346 depth only   | 28     | 4.1     | 1.4     |
+//! | background hd1280 texture + ln   | 78     | 11      | 5.4     |
+//! | background hd1280 depth only     | 26     | 3.0     | 1.3     |
+//! | depth 320×240 noise + mm         | –      | 1.5     | 0.9     |
+//! | depth 320×240 capture, still     | 15     | 2.2     | 1.5     |
+//!
+//! (Round 1 figures were taken on the SSE2 baseline; with AVX2 alone, before the round-2
+//! changes, the background rows read about 10–11, 3, 8 and 1.5; the depth rows' code did not
+//! change in round 2, their gain is AVX2's.)
 
 #![allow(clippy::print_stdout)]
 
@@ -75,6 +83,14 @@ fn cpu_s() -> f64 {
 /// `--bench`).
 fn ns_per_call(mut f: impl FnMut()) -> f64 {
     f();
+    // A fixed number of calls, for `perf stat` (cycles do not depend on what else runs).
+    if let Some(n) = std::env::var("BG_BENCH_CALLS").ok().and_then(|v| v.parse::<u64>().ok()) {
+        let t0 = cpu_s();
+        for _ in 0..n {
+            f();
+        }
+        return (cpu_s() - t0) * 1e9 / n.max(1) as f64;
+    }
     if !std::env::args().any(|a| a == "--bench") {
         let t0 = cpu_s();
         f();
@@ -101,6 +117,7 @@ fn selected(name: &str) -> bool {
 }
 
 fn bench(c: &mut Criterion) {
+    let fixed = std::env::var("BG_BENCH_CALLS").is_ok();
     let scene = room();
     let mut g = c.benchmark_group("background");
     for (name, cam) in [("davis346", CameraModel::davis346()), ("hd1280", CameraModel::hd1280())] {
@@ -117,6 +134,9 @@ fn bench(c: &mut Criterion) {
                 black_box(bg.render(&p, &scene, depth_only, &mut out));
             });
             println!("background {name} {what}: {:.2} ns/pixel ({:.3} ms/render)", ns / px, ns * 1e-6);
+            if fixed {
+                continue;
+            }
             g.throughput(Throughput::Elements(px as u64));
             g.bench_function(format!("{name} {what}"), |b| {
                 b.iter(|| black_box(bg.render(&p, &scene, depth_only, &mut out)))

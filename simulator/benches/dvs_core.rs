@@ -196,7 +196,47 @@ fn figures() {
             px as f64 / 1000.0
         );
     }
+    if "batch".contains(only.as_str()) || only.is_empty() {
+        let (ns, events) = (0..3).map(|_| batcher(2000)).min_by(|a, b| a.0.total_cmp(&b.0)).expect("runs");
+        println!(
+            "batch  2 ms samples, 1 ms batches: {:.2} ns per event ({:.0} events/sample)",
+            ns / events as f64,
+            events as f64 / 2000.0
+        );
+    }
     println!();
+}
+
+/// The batcher alone as the `cameras` bench drives it at 346×260: a sample every 2 ms
+/// brings ~2900 events spread over its interval in pixel (not time) order, then the complete
+/// batches (1 ms) are drained, so each drain completes two and later events stay pending.
+/// Returns (CPU ns, events).
+fn batcher(samples: u64) -> (f64, u64) {
+    const PER_SAMPLE: u64 = 2900;
+    const DT_US: u64 = 2000;
+    let mut b = EventBatcher::new(346, 260, 1000, 0);
+    let mut out: EventBatches = Vec::new();
+    let mut events = 0;
+    // One sample's pattern, shifted in time per sample (the copy stands for the emulator's
+    // pushes and is timed with the rest).
+    let raw: Vec<RawEvent> = (0..PER_SAMPLE)
+        .map(|j| RawEvent {
+            t_us: (j * 2_654_435_761) % DT_US,
+            x: (j % 346) as u16,
+            y: (j / 346) as u16,
+            on: j % 3 == 0,
+        })
+        .collect();
+    let c0 = cpu_ns();
+    for k in 0..samples {
+        let t0 = k * DT_US + 700;
+        b.pending_mut().extend(raw.iter().map(|e| RawEvent { t_us: e.t_us + t0, ..*e }));
+        b.drain_complete(t0 + DT_US, &mut out);
+        events += out.iter().map(|o| o.1.len() as u64).sum::<u64>();
+        b.recycle(&mut out);
+    }
+    let ns = cpu_ns() - c0;
+    (ns, events)
 }
 
 fn bench(c: &mut Criterion) {

@@ -15,7 +15,7 @@ use std::time::Instant;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{UnitQuaternion, Vector3};
 use neuronav_sim::camera::render::gate_spans::{GateSpans, RingView};
-use neuronav_sim::camera::render::ring_span::RingRays;
+use neuronav_sim::camera::render::ring_span::{RingRays, RowLanes};
 use neuronav_sim::camera::ring::LocalTorus;
 use neuronav_sim::camera::scene::{Lighting, Scene, SceneGate};
 use neuronav_sim::camera::shade::GateShade;
@@ -137,29 +137,63 @@ fn report_kernel(name: &str, cam: CameraModel) {
     let n = cam.pixel_count();
     let (mut depth, mut log_i, mut flags) = (vec![f32::INFINITY; n], vec![0.0f32; n], vec![0.0f32; 64]);
     let w = cam.width;
-    let cast_ns = best_of_5(|| {
-        for _ in 0..reps {
-            for s in &spans {
-                depth[s.range()].fill(f32::INFINITY);
-                let (y, x0) = (s.start / w, s.start % w);
-                rays.cast::<true>(
-                    x0,
-                    y,
-                    None,
-                    &mut depth[s.range()],
-                    &mut log_i[s.range()],
-                    &shade,
-                    &mut flags,
-                );
-            }
+    // Span by span (chunks around one reference ray each) and row by row (one stream of
+    // lanes per row), interleaved so that both see the same machine load.
+    let mut rows: Vec<(u32, Vec<(u32, u32)>)> = Vec::new();
+    for s in &spans {
+        let (y, x0) = (s.start / w, s.start % w);
+        match rows.last_mut() {
+            Some((ry, cols)) if *ry == y => cols.push((x0, x0 + s.len() as u32)),
+            _ => rows.push((y, vec![(x0, x0 + s.len() as u32)])),
         }
-    }) * 1e9
-        / reps as f64;
+    }
+    let mut lanes = RowLanes::default();
+    let (mut span_ns, mut row_ns) = (f64::INFINITY, f64::INFINITY);
+    for _ in 0..3 {
+        span_ns = span_ns.min(best_of_5(|| {
+            for _ in 0..reps {
+                for s in &spans {
+                    depth[s.range()].fill(f32::INFINITY);
+                    let (y, x0) = (s.start / w, s.start % w);
+                    rays.cast::<true>(
+                        x0,
+                        y,
+                        None,
+                        &mut depth[s.range()],
+                        &mut log_i[s.range()],
+                        &shade,
+                        &mut flags,
+                    );
+                }
+            }
+        }));
+        row_ns = row_ns.min(best_of_5(|| {
+            for _ in 0..reps {
+                for (y, cols) in &rows {
+                    let row = (y * w) as usize..((y + 1) * w) as usize;
+                    for &(a, b) in cols {
+                        depth[row.start + a as usize..row.start + b as usize].fill(f32::INFINITY);
+                    }
+                    rays.cast_row::<true>(
+                        *y,
+                        cols,
+                        None,
+                        &mut depth[row.clone()],
+                        &mut log_i[row],
+                        &shade,
+                        &mut lanes,
+                    );
+                }
+            }
+        }));
+    }
+    let (span_ns, row_ns) = (span_ns * 1e9 / reps as f64, row_ns * 1e9 / reps as f64);
     let px = pixel_count(&spans) as f64;
     println!(
-        "{name:<22} kernel: {px:>7.0} rays, spans {spans_ns:>8.0} ns ({:.2} ns/ray), cast {cast_ns:>9.0} ns ({:.2} ns/ray)",
+        "{name:<22} kernel: {px:>7.0} rays, spans {spans_ns:>8.0} ns ({:.2} ns/ray), cast by span {span_ns:>9.0} ns ({:.2} ns/ray), by row {row_ns:>9.0} ns ({:.2} ns/ray)",
         spans_ns / px,
-        cast_ns / px
+        span_ns / px,
+        row_ns / px
     );
 }
 

@@ -9,27 +9,27 @@
 //! Row by row (`rows`): the ray direction is affine in the column, so a row needs only its
 //! centre direction; the reciprocal directions and the floor are computed for the whole row,
 //! then each box is slab-tested over just the columns that can hit it (found exactly, per
-//! row, in f64), nearest-surface choice by compare-and-select; all in f32, which LLVM
-//! vectorises (depth ≈ 3e-7 relative). Then each run of pixels seeing one face is textured
-//! (`surface`: lattice tables instead of per-pixel hashing, `fast_ln` instead of `ln`).
-//! The result is the same image as the exact f64 per-pixel reference kept in the tests
+//! row, in f64, from per-corner coefficients set up once per render: `rows::BoxRows`),
+//! nearest-surface choice by compare-and-select; all in f32, which LLVM vectorises (depth
+//! ≈ 3e-7 relative). Then each run of pixels seeing one face (runs found 16 codes at a time)
+//! is textured (`surface`: lattice tables instead of per-pixel hashing, `fast_ln` instead of
+//! `ln`). The result is the same image as the exact f64 per-pixel reference kept in the tests
 //! (`reference`): depth within 1e-5 relative, log intensity within 1e-3 (bar pixels whose
 //! centre lies within ~1 µm of a checker or face edge).
 //!
 //! Performance (`cargo bench -p neuronav-sim --bench background_core`, CPU time on one core
-//! of a shared 2-core x86-64 VM, best of five; default room seen from 1.5 m up), per pixel
-//! of a full render:
+//! of a shared 2-core x86-64-v3 VM (AMD EPYC, AVX2), best of seven; default room seen from
+//! 1.5 m up), per pixel of a full render:
 //!
-//! | camera   | textured + ln    | depth only        |
-//! |----------|------------------|-------------------|
-//! | 346×260  | 12 ns (was 74)   | 4.1 ns (was 28)   |
-//! | 1280×720 | 11 ns (was 78)   | 3.0 ns (was 26)   |
+//! | camera   | textured + ln              | depth only                 |
+//! |----------|----------------------------|----------------------------|
+//! | 346×260  | 5.5 ns (round 1: 12; was 74) | 1.4 ns (round 1: 3–4; was 28) |
+//! | 1280×720 | 5.4 ns (round 1: 8–11; was 78) | 1.3 ns (round 1: 1.5–3; was 26) |
 //!
-//! Depth only meets the ~4 ns/pixel budget; the textured render does not: ≈ 3 ns of
-//! geometry plus ≈ 8 ns of texture (per chunk: offsets and footprint, checkerboard, per
-//! active octave its cells (vectorised) and its table loads (scalar), then `fast_ln`, each
-//! 1–2 ns). Closing the gap would take fewer per-pixel passes (e.g. per-cell rather than
-//! per-pixel octave work along a row) or wider vectors than SSE2.
+//! Depth only is well inside the ~4 ns/pixel budget; the textured render is at about the
+//! ~5 ns target: ≈ 1.5 ns of geometry plus ≈ 4 ns of texture, of which the table loads (two
+//! octaves, lane by lane: no gathers without unsafe intrinsics) are ≈ 1.5 ns. Going further
+//! would take per-cell rather than per-pixel table work along a row.
 
 mod rows;
 mod surface;
@@ -71,6 +71,8 @@ struct BoxRel {
     hi: [f64; 3],
     /// Code of its first face, `2 + 6·k`.
     code: u32,
+    /// Its per-row column ranges.
+    rows: rows::BoxRows,
 }
 
 impl Background {
@@ -110,19 +112,17 @@ impl Background {
         let fx = self.model.intrinsics.fx;
         let w = self.model.width as usize;
         let floor_h = (o.z < scene.floor_down_m).then_some((scene.floor_down_m - o.z) as f32);
-        self.prepare(o, &c2, scene, depth_only);
+        self.prepare(o, [[c2.x, c2.y, c2.z], [c1.x, c1.y, c1.z], [c0.x, c0.y, c0.z]], scene, depth_only);
         let sky_log = scene.lighting.sky_intensity.ln() as f32;
         let c32 = [c0.x as f32, c0.y as f32, c0.z as f32];
-        let c64 = [c0.x, c0.y, c0.z];
         let k = self.model.intrinsics;
         let mut min_depth = f32::INFINITY;
         for (j, &yn) in self.yn.iter().enumerate() {
             let row = c2 + c1 * yn;
-            let r64 = [row.x, row.y, row.z];
             let r32 = [row.x as f32, row.y as f32, row.z as f32];
             rows::start_row(r32, c32, &self.xn, floor_h, &mut self.inv, &mut self.t, &mut self.code);
             for b in &self.boxes {
-                let Some((x_lo, x_hi)) = rows::x_range(r64, c64, b.lo, b.hi) else { continue };
+                let Some((x_lo, x_hi)) = b.rows.x_range(yn) else { continue };
                 // Columns whose centre x_n = (i + 0.5 − cx)/fx lies in the range, ±1 column.
                 let col = |x: f64| (x * k.fx + k.cx - 0.5).clamp(-2.0, w as f64 + 2.0);
                 let a = (col(x_lo).floor() - 1.0).max(0.0) as usize;
@@ -193,8 +193,9 @@ impl Background {
 
     /// Per-render set-up: the boxes relative to the camera, the faces' shading and the
     /// texture functions' tables.
-    /// `axis`: the optical axis (NED).
-    fn prepare(&mut self, o: &Vector3<f64>, axis: &Vector3<f64>, scene: &Scene, depth_only: bool) {
+    /// `cam`: the optical, down and right axes (NED).
+    fn prepare(&mut self, o: &Vector3<f64>, cam: [[f64; 3]; 3], scene: &Scene, depth_only: bool) {
+        let axis = Vector3::from(cam[0]);
         let light = &scene.lighting;
         let l = light.to_light_ned.into_inner();
         let fx = self.model.intrinsics.fx;
@@ -240,14 +241,16 @@ impl Background {
                     if i & 2 == 0 { lo.y } else { hi.y },
                     if i & 4 == 0 { lo.z } else { hi.z },
                 );
-                corner.dot(axis) <= 0.0
+                corner.dot(&axis) <= 0.0
             });
             if behind || (0..3).all(|a| lo[a] < 0.0 && hi[a] > 0.0) {
                 continue;
             }
             self.box_of_code.resize(k + 1, u32::MAX);
             self.box_of_code[k] = self.boxes.len() as u32;
-            self.boxes.push(BoxRel { lo: [lo.x, lo.y, lo.z], hi: [hi.x, hi.y, hi.z], code: base });
+            let (lo, hi) = ([lo.x, lo.y, lo.z], [hi.x, hi.y, hi.z]);
+            let rows = rows::BoxRows::new(cam[0], cam[1], cam[2], lo, hi);
+            self.boxes.push(BoxRel { lo, hi, code: base, rows });
             if depth_only {
                 continue;
             }
@@ -266,11 +269,22 @@ impl Background {
     }
 }
 
-/// End of the run of equal codes starting at `a`, at most `end`.
+/// End of the run of equal codes starting at `a`, at most `end`. Blocks of 16 codes are
+/// compared without an early exit (vectorised), then the first differing code is found in
+/// the block that has one: runs are tens to hundreds of pixels long.
 #[inline]
 fn run_end(code: &[u32], a: usize, end: usize) -> usize {
     let c = code[a];
-    code[a..end].iter().position(|&x| x != c).map_or(end, |n| a + n)
+    let s = &code[a..end];
+    let mut blocks = s.chunks_exact(16);
+    let mut base = a;
+    for b in &mut blocks {
+        if b.iter().fold(false, |m, &x| m | (x != c)) {
+            return base + b.iter().position(|&x| x != c).unwrap_or(16);
+        }
+        base += 16;
+    }
+    blocks.remainder().iter().position(|&x| x != c).map_or(end, |n| base + n)
 }
 
 /// The reference's texture and shading of one pixel (f64, hashing per pixel): for texture
@@ -420,6 +434,28 @@ mod tests {
         let p = pose(&cam, Vector3::new(0.0, 0.0, -100.0), (0.0, 0.0, 1.5));
         agree(&cam, &p, &scene, &mut bg);
         assert!(bg.funcs.iter().any(|f| !f.tabulated), "the fallback was exercised");
+    }
+
+    #[test]
+    fn run_end_finds_the_first_different_code() {
+        let mut s = 0x9e37_79b9_u32;
+        let mut code = Vec::new();
+        for _ in 0..300 {
+            s ^= s << 13;
+            s ^= s >> 17;
+            s ^= s << 5;
+            // Runs of 1 to 64 codes of 0..4.
+            code.extend(std::iter::repeat_n(s % 4, (s >> 8) as usize % 64 + 1));
+        }
+        for a in 0..code.len() {
+            for end in [code.len(), (a + 1).max(code.len() / 2), a + 1, (a + 17).min(code.len())] {
+                if end <= a {
+                    continue;
+                }
+                let naive = (a..end).find(|&i| code[i] != code[a]).unwrap_or(end);
+                assert_eq!(run_end(&code, a, end), naive, "{a}..{end}");
+            }
+        }
     }
 
     #[test]

@@ -8,10 +8,16 @@
 //! so that subscribers see time advance. The event vectors are recycled: once warmed up the
 //! batcher does not allocate.
 //!
-//! Cost: two passes over the pending events (count per µs, then scatter straight into the
-//! protocol [`Event`]s: conversion and sort in one), plus one over the `span_us` counters;
-//! the later events are kept only when there are any (with `sample_at_batch_end` there are
-//! none). About 2–4 ns per event at 1280×720 (`cargo bench -p neuronav-sim --bench dvs_core`).
+//! Cost: one pass over the pending events per drain, however many batches it completes
+//! (each counted in its µs slot of the completed range and either converted into a scratch
+//! buffer or moved down the pending list, branch-free), one over the due events alone (the
+//! scatter of the stable counting sort, straight into the first batch's vector), one over the
+//! counters; later batches of the same drain (after a gap in the samples) are copied out of
+//! the first one's tail. An event that stays pending is looked at once per drain it survives
+//! (with the default sampling, once). Figures: `cargo bench -p neuronav-sim --bench
+//! dvs_core` ("batch" row, 2 ms samples of ~2900 events, 1 ms batches: ~8 ns per event
+//! including the pushes, from ~19 ns per event for the previous batch-by-batch drain in the
+//! `cameras` bench, now ~7 ns there).
 
 use neuronav_protocol::events::{Event, EventBatchHeader, Polarity};
 
@@ -31,6 +37,8 @@ pub struct EventBatcher {
     pending: Vec<RawEvent>,
     counts: Vec<u32>,
     pool: Vec<Vec<Event>>,
+    /// The due events of a drain, converted, in pending order (scratch).
+    due: Vec<Event>,
 }
 
 impl EventBatcher {
@@ -44,8 +52,9 @@ impl EventBatcher {
             next_start_us: t0_us / span_us as u64 * span_us as u64,
             seq: 0,
             pending: Vec::new(),
-            counts: vec![0; span_us as usize],
+            counts: Vec::new(),
             pool: Vec::new(),
+            due: Vec::new(),
         }
     }
 
@@ -70,68 +79,107 @@ impl EventBatcher {
     /// Appends to `out` every batch that ends at or before `t_now_us`.
     pub fn drain_complete(&mut self, t_now_us: u64, out: &mut EventBatches) {
         let span = self.span_us as u64;
-        while self.next_start_us + span <= t_now_us {
-            let start = self.next_start_us;
-            let end = start + span;
-            let mut events = self.pool.pop().unwrap_or_default();
-            events.clear();
-            if !self.pending.is_empty() {
-                self.sort_into(start, end, &mut events);
+        if self.next_start_us + span > t_now_us {
+            return;
+        }
+        let n_batches = ((t_now_us - self.next_start_us) / span) as usize;
+        let start = self.next_start_us;
+        let slots = n_batches * self.span_us as usize;
+        let mut all = self.pool.pop().unwrap_or_default();
+        all.clear();
+        let sorted = !self.pending.is_empty();
+        if sorted {
+            self.sort_into(start, slots, &mut all);
+        }
+        // Index in `all` of batch `b`'s first event: after the scatter `counts[s]` is the end
+        // of slot `s`'s events.
+        let counts = &self.counts;
+        let first_of = |b: usize| {
+            if !sorted || b == 0 {
+                0
+            } else if b == n_batches {
+                all.len()
+            } else {
+                counts[b * span as usize - 1] as usize
             }
+        };
+        let first_out = out.len();
+        for b in 0..n_batches {
             let header = EventBatchHeader {
                 width: self.width,
                 height: self.height,
-                seq: self.seq,
-                t_start_us: start,
+                seq: self.seq.wrapping_add(b as u32),
+                t_start_us: start + b as u64 * span,
                 span_us: self.span_us,
             };
-            self.seq = self.seq.wrapping_add(1);
-            self.next_start_us = end;
+            let mut events = Vec::new();
+            if b > 0 {
+                // Later batches (several complete only after a gap in the samples): copied
+                // out of `all`'s tail with their offsets made batch-relative.
+                events = self.pool.pop().unwrap_or_default();
+                events.clear();
+                let base = b as u32 * self.span_us;
+                let shifted = all[first_of(b)..first_of(b + 1)]
+                    .iter()
+                    .map(|e| Event { t_offset_us: e.t_offset_us - base, ..*e });
+                events.extend(shifted);
+            }
             out.push((header, events));
         }
+        let first_len = first_of(1);
+        all.truncate(first_len);
+        out[first_out].1 = all;
+        self.seq = self.seq.wrapping_add(n_batches as u32);
+        self.next_start_us = start + slots as u64;
     }
 
-    /// Moves the pending events before `end` into `events` (empty), converted and sorted by
-    /// time (stable counting sort on the µs offset from `start`); the later ones stay pending.
-    fn sort_into(&mut self, start: u64, end: u64, events: &mut Vec<Event>) {
-        self.counts.fill(0);
-        let last = self.counts.len() - 1;
-        // Offset of an event in this batch (events before `start` cannot occur; they would
-        // go first).
-        let slot = |t_us: u64| (t_us.saturating_sub(start) as usize).min(last);
-        let mut n = 0usize;
-        for e in &self.pending {
-            if e.t_us < end {
-                self.counts[slot(e.t_us)] += 1;
-                n += 1;
-            }
+    /// Moves the pending events before `start + slots` µs into `events` (empty), converted
+    /// and sorted by time (stable counting sort on the µs offset from `start`, which is
+    /// what their `t_offset_us` holds); the later ones stay pending, in their order.
+    ///
+    /// One pass over the pending events counts each in its slot (slot `slots` = not due)
+    /// and writes it both to the `due` buffer (converted) and back down the pending list,
+    /// advancing only the one it belongs to: branch-free, since the pending events come in
+    /// pixel order and "due or not" is a coin flip a branch would mispredict. A second pass
+    /// over the due events alone scatters them.
+    fn sort_into(&mut self, start: u64, slots: usize, events: &mut Vec<Event>) {
+        let filler = Event { x: 0, y: 0, t_offset_us: 0, polarity: Polarity::Off };
+        self.counts.clear();
+        self.counts.resize(slots + 1, 0);
+        let len = self.pending.len();
+        self.due.clear();
+        self.due.resize(len, filler);
+        let (mut n_due, mut n_keep) = (0usize, 0usize);
+        // Local slices: the loop then keeps their bases and lengths in registers.
+        let (counts, due, pending) = (&mut self.counts[..], &mut self.due[..], &mut self.pending[..]);
+        for i in 0..len {
+            let e = pending[i];
+            // Events before `start` cannot occur; they would go first.
+            let off = (e.t_us.saturating_sub(start)).min(slots as u64) as usize;
+            counts[off] += 1;
+            due[n_due] = Event {
+                x: e.x,
+                y: e.y,
+                t_offset_us: off as u32,
+                polarity: if e.on { Polarity::On } else { Polarity::Off },
+            };
+            n_due += (off < slots) as usize;
+            pending[n_keep] = e;
+            n_keep += (off == slots) as usize;
         }
-        // Exclusive prefix sums: first slot of each µs.
+        self.pending.truncate(n_keep);
+        // Exclusive prefix sums: first index of each µs.
         let mut acc = 0u32;
-        for c in self.counts.iter_mut() {
+        for c in &mut self.counts[..slots] {
             let here = *c;
             *c = acc;
             acc += here;
         }
-        let filler = Event { x: 0, y: 0, t_offset_us: 0, polarity: Polarity::Off };
-        events.resize(n, filler);
-        for e in &self.pending {
-            if e.t_us < end {
-                let off = slot(e.t_us);
-                let k = &mut self.counts[off];
-                events[*k as usize] = Event {
-                    x: e.x,
-                    y: e.y,
-                    t_offset_us: off as u32,
-                    polarity: if e.on { Polarity::On } else { Polarity::Off },
-                };
-                *k += 1;
-            }
-        }
-        if n == self.pending.len() {
-            self.pending.clear();
-        } else {
-            self.pending.retain(|e| e.t_us >= end);
+        events.resize(n_due, filler);
+        for e in &self.due[..n_due] {
+            let k = &mut self.counts[e.t_offset_us as usize];
+            events[*k as usize] = *e;
+            *k += 1;
         }
     }
 }
@@ -195,5 +243,47 @@ mod tests {
         assert_eq!(got, want[..got.len()], "first three batches");
         assert!(got.iter().all(|e| e.t_us < 3000) && want[got.len()].t_us >= 3000);
         assert_eq!(b.pending_mut().len(), raw.len() - got.len(), "the rest stays pending");
+    }
+
+    #[test]
+    fn incremental_drains_equal_a_stable_sort_of_the_stream() {
+        // Events arrive sample by sample (times within the sample's interval, in a scrambled
+        // order); drains come at every sample, some completing none, one or several batches.
+        let mut b = EventBatcher::new(32, 32, 700, 1234);
+        let mut out = Vec::new();
+        let (mut got, mut all) = (Vec::new(), Vec::new());
+        let mut t0 = 1234u64;
+        let mut seq = 0;
+        for k in 0..400u64 {
+            let dt = 1 + (k * 2654435761 % 997) + if k % 37 == 0 { 2500 } else { 0 };
+            for j in 0..(k * 7 % 23) {
+                let e = RawEvent {
+                    t_us: t0 + 1 + (j * 40503 + k) % dt,
+                    x: (j % 32) as u16,
+                    y: (k % 32) as u16,
+                    on: (j + k) % 2 == 0,
+                };
+                all.push(e);
+                b.pending_mut().push(e);
+            }
+            t0 += dt;
+            b.drain_complete(t0 + 1, &mut out);
+            for (h, ev) in &out {
+                assert_eq!(h.seq, seq, "consecutive batches");
+                seq += 1;
+                assert!(ev.windows(2).all(|w| w[0].t_offset_us <= w[1].t_offset_us));
+                got.extend(ev.iter().map(|e| RawEvent {
+                    t_us: h.t_start_us + e.t_offset_us as u64,
+                    x: e.x,
+                    y: e.y,
+                    on: e.polarity == Polarity::On,
+                }));
+            }
+            b.recycle(&mut out);
+        }
+        all.sort_by_key(|e| e.t_us); // stable: ties in arrival order
+        assert!(got.len() > 1000);
+        assert_eq!(got, all[..got.len()]);
+        assert!(all[got.len()..].iter().all(|e| e.t_us >= b.next_start_us()));
     }
 }

@@ -9,10 +9,10 @@
 //! the same seed and scene give the same image. Not modelled: edge flying pixels, IR speckle.
 //!
 //! The per-pixel work ([`noise`]: a counter-based hash per pixel, a Gaussian from an
-//! exact-variance quantile table, f32 arithmetic) costs ~1.5 ns per pixel, a still-scene
-//! capture ~2.2 ns per pixel (was ~15 ns with a ChaCha8 stream and `StandardNormal`); the
-//! depth-only background render it follows when the camera moved is [`super::background`]'s
-//! (~4 ns per pixel at 346×260).
+//! exact-variance quantile table, f32 arithmetic) costs ~0.9 ns per pixel with AVX2 (1.5 on
+//! SSE2), a still-scene capture ~1.5 ns per pixel (was ~15 ns with a ChaCha8 stream and
+//! `StandardNormal`); the depth-only background render it follows when the camera moved is
+//! [`super::background`]'s (~1.4 ns per pixel at 346×260).
 
 pub mod noise;
 

@@ -28,15 +28,18 @@
 //! Every other pixel is quiescent: its state equals its input and it is below both
 //! thresholds, so visiting it changes nothing. Hence processing the spans gives exactly the
 //! events of processing the whole array (tested), and visiting a few quiescent pixels more
-//! is harmless: each span of the work list is lengthened to whole chunks of 16 pixels (the
-//! scalar tail costs more than the extra vector lanes). Both lists are normalised
-//! [`Span`]s. Per span, a branch-free vectorised pass ([`kernel`]) updates the state 16
-//! pixels at a time (a tail at the array's end in chunks of 4, then 1) and returns a lane
-//! mask of the crossing pixels; those are queued and a scalar pass emits
-//! their events (several per interval, interpolated µs times, refractory), 64 pixels at a
-//! time with their last-event times loaded first so that the cache misses overlap. A span's
-//! active chunks become active spans, split where more than 32 quiescent pixels separate
-//! them and trimmed to their first and last active pixel.
+//! is harmless: each span of the work list is lengthened to whole chunks of 8 pixels, one
+//! AVX2 vector (the scalar tail costs more than the extra lanes; 16 visited ~12 % more pixels
+//! at 346×260 for no gain). Both lists are normalised [`Span`]s. Per span, a branch-free
+//! vectorised pass ([`kernel`]) updates the state 16 pixels at a time (then 8, then 1 at the
+//! array's end) and returns a lane mask of the crossing pixels. A crossing chunk's last-event
+//! times (a short sequential read, in cache for the event pass) then hold back the crossings
+//! that fall in the dead time until the interval's end — counted as refractory-suppressed,
+//! still active — which leaves the scalar event pass (several events per interval,
+//! interpolated µs times, refractory) only the pixels that may fire; it runs every 64 queued
+//! pixels while their state is in cache. A span's active chunks become active spans, split
+//! where more than 32 quiescent pixels separate them and trimmed to their first and last
+//! active pixel.
 //!
 //! State is a structure of arrays (`l_ref`, `l_mem`, `c_on`, `c_off` as f32, contiguous, so
 //! a span is a few sequential streams); the last event time (i64 µs) is touched only when a
@@ -47,29 +50,37 @@
 //! # Performance
 //!
 //! `cargo bench -p neuronav-sim --bench dvs_core` (one core, 1280×720, thread CPU time, best
-//! of 3, on a shared 2-core VM; before = the previous array-of-structs emulator, ported into
-//! the same harness for the comparison):
+//! of 3, on a shared 2-core VM; the first column is the array-of-structs emulator this
+//! replaced, the second round 1 (SSE2), the third round 2 (AVX2 build, held-back refractory
+//! crossings, 8-pixel padding, no prefetch pass, one-pass batcher)):
 //!
-//! | per item                                           | before   | after    |
-//! |----------------------------------------------------|----------|----------|
-//! | pixel visit, realistic (intensity-dependent LP)    | 11.3 ns  | 2.5 ns   |
-//! | pixel visit, constant low-pass                     | 6.6 ns   | 0.9 ns   |
-//! | pixel visit, clean                                 | 4.3 ns   | 0.85 ns  |
-//! | event, clean moving edge, DVS + batcher            | 10–10.6  | 12.8–14* |
-//! | event, realistic moving edge (refractory), all in  | 31–34 ns | 32–34 ns |
-//!
-//! \* 9.4–10.8 ns before spans were padded to whole chunks: the bench's 4-pixel spans
-//! become 16 (4× the visits); the `cameras` bench gains from the padding.
+//! | per item                                           | AoS      | round 1  | round 2  |
+//! |----------------------------------------------------|----------|----------|----------|
+//! | pixel visit, realistic (intensity-dependent LP)    | 11.3 ns  | 2.5 ns   | 1.5 ns   |
+//! | pixel visit, constant low-pass                     | 6.6 ns   | 0.9 ns   | 0.8 ns   |
+//! | pixel visit, clean                                 | 4.3 ns   | 0.85 ns  | 0.8 ns   |
+//! | event, clean moving edge, DVS + batcher            | 10–10.6  | 12.8–14  | see below|
+//! | event, realistic moving edge (refractory), all in  | 31–34 ns | 32–34 ns | see below|
 //!
 //! The realistic visit is bound by the gain's two exponentials (~40 of its ~65 vector
-//! operations). The micro-benchmark's state stays in cache, where the event path was already
-//! at ~10 ns; in the `cameras` bench the visits and events are bound by cache misses
-//! instead (the ring's spans are short row segments scattered over 18 MB of state at
-//! 1280×720): there the batched last-event loads, the lane masks and the whole-chunk spans
-//! are what pay (from a first structure-of-arrays version without them, with the rest of
-//! the tree unchanged: hd1280 hover 0.15× → 0.25–0.29× RTF_cpu, davis346 hover 4.5× →
-//! 6.4–7.4×); the DVS is still about half of the hd1280 time (~6 ns per visit, ~35 ns per
-//! emitted event including refractory retries), mostly waiting for memory.
+//! operations). The micro-benchmark's "events" rows pay for 4-pixel spans padded to 8 and
+//! for its state staying in cache; the figures that matter are the `cameras` bench's
+//! (davis346 hover, perf share × CPU time per simulated second, shared machine, ±10 %):
+//!
+//! | per item                        | round 1 code, AVX2 build | round 2                 |
+//! |---------------------------------|--------------------------|-------------------------|
+//! | pixel visits per render         | 14.8 k                   | 12.7 k (8-px padding)   |
+//! | `span` (visits + refractory hold)| ~5.3 ns per visit       | ~5.9 ns per visit       |
+//! | `fire`, per emitted event       | ~21 ns                   | ~15 ns                  |
+//! | batcher, per emitted event      | ~20 ns                   | ~7 ns                   |
+//! | DVS + batcher, per sim. second  | ~99 ms                   | ~70 ms                  |
+//!
+//! (RTF_cpu 4.8× → 7.4× with the rest of the tree moving too.) A visit is bound by the
+//! per-span overhead and the cache lines of six arrays for ~35-pixel spans rather than by
+//! arithmetic; the event pass by a fired pixel's chain of two divisions and three
+//! conversions plus mispredicted loop exits (a two-phase version that first computed every
+//! first crossing branch-free was slower and was dropped); the batcher scans each event
+//! twice at 346×260 (about two batches are pending when one completes).
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -184,8 +195,8 @@ pub struct DvsStats {
     pub pixels_processed: u64,
 }
 
-/// Pixels with a crossing collected before their event pass runs: enough for their
-/// last-event loads to overlap, few enough that their state is still in cache.
+/// Pixels with a crossing collected before their event pass runs: few enough that their
+/// state is still in cache (the pass per span would run on a few pixels at a time).
 const FIRE_BATCH: usize = 64;
 
 /// Never had an event.
@@ -216,8 +227,6 @@ pub struct DvsEmulator {
     t_last_us: Option<u64>,
     stats: DvsStats,
     fired: Fired,
-    /// Sink of the prefetching loads of [`Self::fire`]; meaningless.
-    touch: i64,
 }
 
 /// What the event pass of one sample needs.
@@ -229,6 +238,15 @@ struct Interval {
     width: u32,
     /// 1 / width, for the pixel's row without an integer division.
     inv_width: f64,
+    /// `dt_us` as f64 (for the interpolation).
+    dt_f64: f64,
+}
+
+/// Counters of one event pass (kept in registers, added to [`DvsStats`] at its end).
+#[derive(Debug, Default)]
+struct EventCounts {
+    signal: u64,
+    suppressed: u64,
 }
 
 /// The state arrays of one span (all the same length), borrowed apart from the rest.
@@ -238,6 +256,12 @@ struct SpanState<'a> {
     l_ref: &'a [f32],
     c_on: &'a [f32],
     c_off: &'a [f32],
+    last_ev_us: &'a [i64],
+    /// A pixel whose last event is later than this is in its dead time until the interval's
+    /// end (`t1 − refractory`, µs).
+    ready_before_us: i64,
+    /// Crossings held back by the refractory period in this span.
+    held: u64,
     /// Row-major index of the span's first pixel.
     start: u32,
 }
@@ -276,7 +300,6 @@ impl DvsEmulator {
             t_last_us: None,
             stats: DvsStats::default(),
             fired: Fired::default(),
-            touch: 0,
         }
     }
 
@@ -336,6 +359,7 @@ impl DvsEmulator {
             refractory_us: self.cfg.refractory_us as i64,
             width: self.width,
             inv_width: 1.0 / self.width as f64,
+            dt_f64: dt_us as f64,
         };
         let n = self.l_ref.len() as u32;
         let mut work = std::mem::take(&mut self.work);
@@ -351,11 +375,12 @@ impl DvsEmulator {
             }
         }
         self.active.clear();
+        let ready_before_us = t_us as i64 - iv.refractory_us;
         for &s in &work {
             match mode {
-                LP_OFF => self.span::<LP_OFF>(s, lp, &frame.log_i),
-                LP_CONST => self.span::<LP_CONST>(s, lp, &frame.log_i),
-                _ => self.span::<LP_INTENSITY>(s, lp, &frame.log_i),
+                LP_OFF => self.span::<LP_OFF>(s, lp, ready_before_us, &frame.log_i),
+                LP_CONST => self.span::<LP_CONST>(s, lp, ready_before_us, &frame.log_i),
+                _ => self.span::<LP_INTENSITY>(s, lp, ready_before_us, &frame.log_i),
             }
             if self.fired.len() >= FIRE_BATCH {
                 self.fire(&iv, out);
@@ -368,14 +393,17 @@ impl DvsEmulator {
     }
 
     /// Processes the pixels of `s`: state update, events, and `s`'s share of the active list.
-    fn span<const MODE: u8>(&mut self, s: Span, lp: Lowpass, log_i: &[f32]) {
+    fn span<const MODE: u8>(&mut self, s: Span, lp: Lowpass, ready_before_us: i64, log_i: &[f32]) {
         let r = s.range();
         let mut st = SpanState {
             input: &log_i[r.clone()],
             l_mem: &mut self.l_mem[r.clone()],
             l_ref: &self.l_ref[r.clone()],
             c_on: &self.c_on[r.clone()],
-            c_off: &self.c_off[r],
+            c_off: &self.c_off[r.clone()],
+            last_ev_us: &self.last_ev_us[r],
+            ready_before_us,
+            held: 0,
             start: s.start,
         };
         let len = st.input.len();
@@ -416,17 +444,14 @@ impl DvsEmulator {
         if let Some(r) = run {
             flush_active(&st, r, active);
         }
+        self.stats.refractory_suppressed += st.held;
     }
 
-    /// The event pass over the chunks the spans flagged since the last one, in pixel order. Their last-event
-    /// times are loaded first, all at once: touched only by events, they are often not in
-    /// cache, and one pixel after the other each miss would stall the pass.
+    /// The event pass over the pixels the spans flagged since the last one, in pixel order.
+    /// Their state was read by the span pass a moment ago (their last-event times included,
+    /// see [`chunk`]), so it is in cache.
     fn fire(&mut self, iv: &Interval, out: &mut Vec<RawEvent>) {
-        let mut touch = 0;
-        for &(i, _) in &self.fired {
-            touch ^= self.last_ev_us[i as usize];
-        }
-        self.touch ^= touch;
+        let mut counts = EventCounts::default();
         for &(i, x0) in &self.fired {
             let i = i as usize;
             let px = Pixel {
@@ -436,8 +461,10 @@ impl DvsEmulator {
                 c_off: self.c_off[i],
                 last_ev_us: &mut self.last_ev_us[i],
             };
-            events(px, i as u32, x0, iv, &mut self.stats, out);
+            events(px, i as u32, x0, iv, &mut counts, out);
         }
+        self.stats.signal_events += counts.signal;
+        self.stats.refractory_suppressed += counts.suppressed;
         self.fired.clear();
     }
 
@@ -497,6 +524,15 @@ fn chunk<const MODE: u8, const N: usize>(
     if fire == 0 {
         return active;
     }
+    // Crossings in the dead time until the interval's end are held back here, where the
+    // chunk's last-event times are a short sequential read, rather than in the event pass.
+    let last: &[i64; N] = st.last_ev_us[base..base + N].try_into().expect("chunk");
+    let mut ready = 0u32;
+    for (j, &l) in last.iter().enumerate() {
+        ready |= ((l <= st.ready_before_us) as u32) << j;
+    }
+    st.held += (fire & !ready).count_ones() as u64;
+    fire &= ready;
     // The event pass comes after the span (see [`DvsEmulator::fire`]); until then the
     // chunk counts as active (its pixels still cross).
     while fire != 0 {
@@ -512,8 +548,8 @@ fn chunk<const MODE: u8, const N: usize>(
 /// span is clipped at `n`). The pixels added are quiescent, so visiting them changes
 /// nothing, and 16 vectorised lanes cost less than the scalar tail they replace.
 fn whole_chunks(spans: &[Span], n: u32, out: &mut Vec<Span>) {
-    let lanes = LANES as u32;
-    let rounded = |s: Span| Span::new(s.start, (s.start + s.len().div_ceil(LANES) as u32 * lanes).min(n));
+    let lanes = PAD_LANES as u32;
+    let rounded = |s: Span| Span::new(s.start, (s.start + s.len().div_ceil(PAD_LANES) as u32 * lanes).min(n));
     out.clear();
     for &s in spans {
         match out.last_mut() {
@@ -522,6 +558,9 @@ fn whole_chunks(spans: &[Span], n: u32, out: &mut Vec<Span>) {
         }
     }
 }
+
+/// Spans are padded to a multiple of this many pixels.
+const PAD_LANES: usize = TAIL_LANES;
 
 /// Quiescent pixels between two active runs of a span below which the runs are kept as one
 /// span (visiting a few quiescent pixels is cheaper than another span).
@@ -559,42 +598,41 @@ struct Pixel<'a> {
 
 /// The event pass of pixel `g` (row-major; `x0` = its previous `l_mem`): emits the crossings
 /// of eq. (1) at interpolated times.
-#[inline]
-fn events(px: Pixel<'_>, g: u32, x0: f32, iv: &Interval, stats: &mut DvsStats, out: &mut Vec<RawEvent>) {
+#[inline(always)]
+fn events(px: Pixel<'_>, g: u32, x0: f32, iv: &Interval, counts: &mut EventCounts, out: &mut Vec<RawEvent>) {
     let x1 = px.l_mem;
     let diff = x1 - *px.l_ref;
     if !crosses(diff, px.c_on, px.c_off) {
         return;
     }
-    if (iv.t0_us + iv.dt_us) as i64 - *px.last_ev_us < iv.refractory_us {
-        // Every crossing of the interval is at or before its end, so in the dead time: the
-        // loop below would refuse the first and stop. Common for a pixel the ring keeps
-        // crossing, so decided before the interpolation.
-        stats.refractory_suppressed += 1;
-        return;
-    }
-    let (c, on) = if diff > 0.0 { (px.c_on, true) } else { (px.c_off, false) };
+    // A pixel in its dead time until the interval's end was held back by [`chunk`] (every
+    // crossing of the interval would be refused).
+    debug_assert!((iv.t0_us + iv.dt_us) as i64 - *px.last_ev_us >= iv.refractory_us);
+    // Selects rather than branches: ON and OFF pixels alternate unpredictably.
+    let on = diff > 0.0;
+    let c = if on { px.c_on } else { px.c_off };
+    let step = if on { c } else { -c };
     let n = ((diff.abs() / c) as u32).min(10_000);
-    let sign = if on { 1.0 } else { -1.0 };
     let span = x1 - x0;
     // (g + ½)/w is at least ½/w away from an integer: the f64 product floors exactly.
     let y = ((g as f64 + 0.5) * iv.inv_width) as u32;
     let x = (g - y * iv.width) as u16;
     let mut l_ref = *px.l_ref;
     let mut last_us = *px.last_ev_us;
+    let moved = span.abs() > 1e-12;
     for _ in 0..n {
-        let level = l_ref + sign * c;
-        let frac = if span.abs() > 1e-12 { ((level - x0) / span).clamp(0.0, 1.0) } else { 1.0 };
+        let level = l_ref + step;
+        let frac = if moved { ((level - x0) / span).clamp(0.0, 1.0) } else { 1.0 };
         // frac·dt ≥ 0, so adding ½ and truncating rounds to the nearest µs (through i64,
         // the same value for these non-negative times and a single instruction on x86-64).
-        let t = iv.t0_us + (frac as f64 * iv.dt_us as f64 + 0.5) as i64 as u64;
+        let t = iv.t0_us + (frac as f64 * iv.dt_f64 + 0.5) as i64 as u64;
         if (t as i64) - last_us < iv.refractory_us {
-            stats.refractory_suppressed += 1;
+            counts.suppressed += 1;
             break;
         }
         last_us = t as i64;
         l_ref = level;
-        stats.signal_events += 1;
+        counts.signal += 1;
         out.push(RawEvent { t_us: t, x, y: y as u16, on });
     }
     *px.l_ref = l_ref;
@@ -612,8 +650,15 @@ mod tests {
             [Span::new(0, 3), Span::new(10, 20), Span::new(40, 41), Span::new(60, 61), Span::new(90, 99)];
         let mut out = Vec::new();
         whole_chunks(&spans, n, &mut out);
-        // 0..3 → 0..16, meets 10..20 → 0..32; 40..56; 60..61 → 60..76; 90..99 → clipped 90..100.
-        assert_eq!(out, [Span::new(0, 32), Span::new(40, 56), Span::new(60, 76), Span::new(90, 100)]);
+        assert_eq!(PAD_LANES, 8);
+        // 0..3 → 0..8; 10..20 → 10..26; 40..48; 60..68; 90..99 → clipped 90..100.
+        let want =
+            [Span::new(0, 8), Span::new(10, 26), Span::new(40, 48), Span::new(60, 68), Span::new(90, 100)];
+        assert_eq!(out, want);
+        let mut out2 = Vec::new();
+        whole_chunks(&[Span::new(0, 3), Span::new(5, 9), Span::new(17, 18)], n, &mut out2);
+        // 0..3 → 0..8 meets 5..9 → 0..9 → 0..16; 17..18 → 17..25 (not adjacent: 16 < 17).
+        assert_eq!(out2, [Span::new(0, 16), Span::new(17, 25)]);
         assert!(span::is_normalized(&out));
         for s in &spans {
             assert!(out.iter().any(|o| o.start <= s.start && s.end <= o.end), "{s:?} covered");

@@ -12,8 +12,9 @@
 //!
 //! 1. [`gate_spans`] turns each gate's projected geometry into candidate spans per row (a
 //!    provably conservative union of discs, within ~15 % of the pixels actually hit);
-//! 2. [`ring_span`] ray-casts them in an f32 loop that vectorises, leaving only the rays it
-//!    cannot vouch for to the exact f64 path of [`super::ring`];
+//! 2. [`ring_span`] ray-casts them row by row (all of a gate's spans in a row as one stream
+//!    of lanes) in an f32 loop that vectorises, leaving only the rays it cannot vouch for to
+//!    the exact f64 path of [`super::ring`];
 //! 3. the previous render's spans are restored from the background cache by slice copies,
 //!    and [`Renderer::output`] reports `previous ∪ current` spans ([`Changed::Spans`]), or
 //!    [`Changed::All`] after a full render, so that the DVS visits only those pixels.
@@ -21,30 +22,31 @@
 //! # Performance
 //!
 //! `cargo bench -p neuronav-sim --bench render_core` (gate head-on at 2 m sliding 2 mm per
-//! render, camera still; best of five on a 2-core VM shared with other builds, ±20 %):
+//! render, camera still; x86-64-v3; best of five on a 2-core VM shared with other builds,
+//! ±20 %; per ray = the whole render over its candidate rays):
 //!
-//! | preset   | candidates / render | gate pixels | ratio | spans / ray | hit loop / ray | render |
-//! |----------|---------------------|-------------|-------|-------------|----------------|--------|
-//! | davis346 | 9 780               | 8 600       | 1.14  | 1.0 ns      | ~9 ns          | 110 µs |
-//! | hd1280   | 106 700             | 93 300      | 1.14  | 0.2 ns      | ~8–10 ns       | 0.9 ms |
+//! | preset   | candidates / render | gate pixels | ratio | spans / ray | hit loop / ray | render / ray |
+//! |----------|---------------------|-------------|-------|-------------|----------------|--------------|
+//! | davis346 | 9 780               | 8 600       | 1.14  | 0.8 ns      | 5.2–5.5 ns     | 6.4–7.3 ns   |
+//! | hd1280   | 106 700             | 93 300      | 1.14  | 0.17 ns     | 4.1–4.4 ns     | 5.2–5.7 ns   |
 //!
-//! (Before: stamped squares, 1.85 / 1.54 candidates per gate pixel, f64 casting, sorting:
-//! 42 / 62 ns per ray, 670 µs / 8.8 ms per render.) Depth-only renders save the shading,
-//! ~2 ns per ray. About 0.1 % of the rays take the exact path when the gate is seen from in
-//! front. The 2 ns per ray target is not met: the one-step cylinder costs ~50 SSE2
-//! operations, four divisions and two square roots per ray, and that is what the loop
-//! spends its time on (it is instruction-bound, not latency- or memory-bound).
+//! (Round 1, span by span: hit loop 6.6–6.9 / 5.2–5.5 ns, render 7.6–7.9 / 6.3–7.8 ns per ray.
+//! Before that: stamped squares, f64 casting, sorting: 42 / 62 ns per ray.) In the `cameras`
+//! bench at 346×260 hover the hit loop with its row set-up costs ~7 ns per ray (was ~9).
+//! Depth-only renders save the shading, ~1.5 ns per ray. About 0.1 % of the rays take the
+//! exact path when the gate is seen from in front (up to ~80 per render at 346×260 when the
+//! gate is 1.2–1.6 m off to the side: rays past the one-step regime near the image corners).
+//! The ≤ 4 ns per ray target is not met: the lanes are instruction-bound (~110 f32
+//! operations, three divisions and two square roots each).
 
 use nalgebra::{UnitQuaternion, Vector3};
 
 // Parts of the gate rendering, in files of their own next to this one (`camera/`).
-#[path = "gate_spans.rs"]
 pub mod gate_spans;
-#[path = "ring_span.rs"]
 pub mod ring_span;
 
 use self::gate_spans::{GateSpans, RingView};
-use self::ring_span::{CHUNK_PX, RingRays};
+use self::ring_span::{RingRays, RowLanes};
 use super::background::Background;
 use super::model::CameraModel;
 use super::ring::LocalTorus;
@@ -127,7 +129,9 @@ pub struct Renderer {
     prev_spans: Vec<Span>,
     spare_spans: Vec<Span>,
     changed_spans: Vec<Span>,
-    flags: Vec<f32>,
+    /// The current row's candidate columns of one gate, and the hit loop's scratch.
+    row_cols: Vec<(u32, u32)>,
+    row_lanes: RowLanes,
     stats: RenderStats,
     last_full: bool,
     depth_only: bool,
@@ -153,7 +157,8 @@ impl Renderer {
             prev_spans: Vec::new(),
             spare_spans: Vec::new(),
             changed_spans: Vec::new(),
-            flags: vec![0.0; CHUNK_PX],
+            row_cols: Vec::new(),
+            row_lanes: RowLanes::default(),
             stats: RenderStats::default(),
             last_full: true,
             depth_only: false,
@@ -237,34 +242,44 @@ impl Renderer {
             let first = self.gate_ranges.first().map_or(&[][..], |&(a, b)| &self.ring_spans[a..b]);
             difference_into(&self.prev_spans, first, &mut self.spare_spans);
             for s in &self.spare_spans {
-                self.frame.log_i[s.range()].copy_from_slice(&self.bg.log_i[s.range()]);
-                self.frame.depth_m[s.range()].copy_from_slice(&self.bg.depth_m[s.range()]);
+                copy_run(&mut self.frame.log_i[s.range()], &self.bg.log_i[s.range()]);
+                copy_run(&mut self.frame.depth_m[s.range()], &self.bg.depth_m[s.range()]);
             }
         }
         let shade = GateShade::new(&scene.lighting);
         let w = self.model.width;
         for (g, &(a, b)) in self.gate_ranges.iter().enumerate() {
             let rays = &self.gate_rays[g];
+            // One row's spans at a time, as one stream of lanes (spans may cross rows in the
+            // every-pixel case: they are cut at row ends).
+            let mut row = RowCast {
+                frame: &mut self.frame,
+                bg: (g == 0).then_some(&self.bg),
+                rays,
+                shade: &shade,
+                lanes: &mut self.row_lanes,
+                depth_only: self.depth_only,
+                width: w,
+            };
+            let cols = &mut self.row_cols;
+            cols.clear();
+            let mut row_y = 0;
             for s in &self.ring_spans[a..b] {
-                // Spans may cross rows (every-pixel case): cast row by row.
                 let mut start = s.start;
                 while start < s.end {
                     let (y, x0) = (start / w, start % w);
                     let end = s.end.min((y + 1) * w);
-                    let range = start as usize..end as usize;
-                    let base =
-                        (g == 0).then(|| (&self.bg.depth_m[range.clone()], &self.bg.log_i[range.clone()]));
-                    let (depth, log_i) =
-                        (&mut self.frame.depth_m[range.clone()], &mut self.frame.log_i[range]);
-                    let flags = &mut self.flags;
-                    let exact = if self.depth_only {
-                        rays.cast::<false>(x0, y, base, depth, log_i, &shade, flags)
-                    } else {
-                        rays.cast::<true>(x0, y, base, depth, log_i, &shade, flags)
-                    };
-                    self.stats.exact_rays += exact as u64;
+                    if y != row_y && !cols.is_empty() {
+                        self.stats.exact_rays += row.cast(row_y, cols) as u64;
+                        cols.clear();
+                    }
+                    row_y = y;
+                    cols.push((x0, x0 + (end - start)));
                     start = end;
                 }
+            }
+            if !cols.is_empty() {
+                self.stats.exact_rays += row.cast(row_y, cols) as u64;
             }
         }
         if !full {
@@ -302,6 +317,54 @@ impl Renderer {
             d_col: dx / k.fx,
             d_row: dy / k.fy,
             light: to_local(&light_cam),
+        }
+    }
+}
+
+/// `dst.copy_from_slice(src)` without a `memmove` call for the short runs the restoring
+/// copies mostly are (a few pixels a row where a gate moved off): fixed-size copies of the
+/// first and last 8 (or 4) elements, overlapping.
+#[inline]
+fn copy_run(dst: &mut [f32], src: &[f32]) {
+    let n = dst.len();
+    assert_eq!(n, src.len(), "copy_run lengths");
+    if n > 16 {
+        dst.copy_from_slice(src);
+    } else if n >= 8 {
+        dst[..8].copy_from_slice(&src[..8]);
+        dst[n - 8..].copy_from_slice(&src[n - 8..]);
+    } else if n >= 4 {
+        dst[..4].copy_from_slice(&src[..4]);
+        dst[n - 4..].copy_from_slice(&src[n - 4..]);
+    } else {
+        for (d, s) in dst.iter_mut().zip(src) {
+            *d = *s;
+        }
+    }
+}
+
+/// One gate's rows being ray-cast into the frame.
+struct RowCast<'a> {
+    frame: &'a mut Frame,
+    /// The background, for the first gate (which writes every pixel of its spans).
+    bg: Option<&'a Frame>,
+    rays: &'a RingRays,
+    shade: &'a GateShade,
+    lanes: &'a mut RowLanes,
+    depth_only: bool,
+    width: u32,
+}
+
+impl RowCast<'_> {
+    /// Casts columns `cols` of row `y`; returns how many rays took the exact path.
+    fn cast(&mut self, y: u32, cols: &[(u32, u32)]) -> usize {
+        let row = (y * self.width) as usize..((y + 1) * self.width) as usize;
+        let base = self.bg.map(|bg| (&bg.depth_m[row.clone()], &bg.log_i[row.clone()]));
+        let (depth, log_i) = (&mut self.frame.depth_m[row.clone()], &mut self.frame.log_i[row]);
+        if self.depth_only {
+            self.rays.cast_row::<false>(y, cols, base, depth, log_i, self.shade, self.lanes)
+        } else {
+            self.rays.cast_row::<true>(y, cols, base, depth, log_i, self.shade, self.lanes)
         }
     }
 }

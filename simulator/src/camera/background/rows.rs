@@ -3,10 +3,10 @@
 //! Along a row the ray direction is affine in the column's normalised coordinate,
 //! `d(x) = r + c·x` (`r` the row's centre direction, `c` the camera's right axis, both NED,
 //! scaled so that `d`'s optical-axis component is 1: the ray parameter *is* the z-depth). The
-//! kernels below work on slices of the row in f32 so that LLVM vectorises them (4 lanes on
-//! SSE2, compare-and-select instead of branches): depth to ~3e-7 relative, far inside the
+//! kernels below work on slices of the row in f32 so that LLVM vectorises them (8 lanes with
+//! AVX2, 4 on SSE2; compare-and-select instead of branches): depth to ~3e-7 relative, far inside the
 //! 1e-5 the renderer promises, and ~4 µm at 10 m. Which columns can hit a box is decided
-//! exactly beforehand, per row, in f64 ([`x_range`]), so the per-pixel slab test runs only
+//! exactly beforehand, per row, in f64 ([`BoxRows::x_range`]), so the per-pixel slab test runs only
 //! over those columns (plus a margin).
 //!
 //! Surface codes: 0 = nothing (sky), 1 = floor, `2 + 6·k + 2·axis + neg` = wall `k` entered
@@ -120,70 +120,162 @@ pub fn min_of(v: &[f32]) -> f32 {
     out
 }
 
-/// The range of `x` for which the ray `t·(r + c·x)`, `t > 0`, meets the box
-/// `lo ≤ p ≤ hi` (corners relative to the ray origin), in f64; `None` if no ray of the row
-/// does. Exact up to a relative tolerance of 1e-9 (the range is never too small by more).
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn axpy(a: [f64; 3], y: f64, b: [f64; 3]) -> [f64; 3] {
+    [a[0] + y * b[0], a[1] + y * b[1], a[2] + y * b[2]]
+}
+
+/// Where the line `u·c` (through the ray origin) meets a box, as far as [`BoxRows::x_range`]
+/// cares: the row's rays reach the box at `x → +∞` (`u > 0`), `x → −∞` (`u < 0`), both.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Line {
+    Misses,
+    Pos,
+    Neg,
+    /// The origin is (nearly) in the box: every ray meets it.
+    All,
+}
+
+/// One box against a family of rows: row `y` holds the rays `t·(r0 + y·r1 + c·x)`, `t > 0`
+/// (the image rows: `r0` the optical axis, `r1` the down axis, `c` the right axis). Set up
+/// once per render; [`BoxRows::x_range`] then gives each row's range of `x`, f64.
 ///
-/// With `u = t·x`, the hits are the polygon `lo_k ≤ r_k·t + c_k·u ≤ hi_k`, `t ≥ 0` in the
-/// `(t, u)` plane (bounded: `r` and `c` are independent) and `x = u/t` is extreme at its
-/// vertices; a vertex on `t = 0` means the row's rays reach the box at `x → ±∞`.
-pub fn x_range(r: [f64; 3], c: [f64; 3], lo: [f64; 3], hi: [f64; 3]) -> Option<(f64, f64)> {
-    // Lines a·t + b·u = v: the strips' edges and t = 0.
-    let mut lines = [(0.0, 0.0, 0.0); 7];
-    let mut n = 0;
-    let mut strip = [false; 3];
-    for k in 0..3 {
-        if r[k].abs() + c[k].abs() < 1e-300 {
-            // The row's rays are all parallel to this slab: inside it or never.
-            if lo[k] > 0.0 || hi[k] < 0.0 {
-                return None;
-            }
-            continue;
+/// Row `y`'s rays fill the plane through the origin spanned by `r = r0 + y·r1` and `c`, with
+/// coordinates `(t, u = t·x)`; the box cuts it in a convex polygon whose vertices lie on the
+/// box's 12 edges, and `x = u/t` is extreme at the vertices with `t > 0`, or unbounded where
+/// the polygon reaches `t = 0`. That happens only on the plane's line `t = 0`, the line through
+/// the origin along `c`, which is the same for every row: a slab test of one line, per render.
+/// With `n = r × c` the plane's normal, corner `p_i`'s signed distance `s_i = n·p_i` and
+/// (up to a common positive factor `1/|n|²`) its coordinates `t_i = (c × n)·p_i`,
+/// `u_i = (n × r)·p_i`, the vertex on edge `(i, j)` (`s_i`, `s_j` of opposite sign) has
+/// `x = (s_i·u_j − s_j·u_i)/(s_i·t_j − s_j·t_i)`: one division. `s` and `t` are affine in `y`,
+/// `u` quadratic: their coefficients per corner are the per-render part. Corners within
+/// rounding of the plane count as vertices too (a plane touching an edge).
+#[derive(Debug, Clone, Copy)]
+pub struct BoxRows {
+    /// Per corner (bit k of the index set: coordinate k from `hi`), coefficients in `y`.
+    s: [[f64; 8]; 2],
+    t: [[f64; 8]; 2],
+    u: [[f64; 8]; 3],
+    /// `|p_i|₁`, for the on-plane tolerance.
+    size: [f64; 8],
+    n0: [f64; 3],
+    n1: [f64; 3],
+    line: Line,
+}
+
+impl BoxRows {
+    /// `lo`, `hi`: the box's corners relative to the rays' origin, m.
+    pub fn new(r0: [f64; 3], r1: [f64; 3], c: [f64; 3], lo: [f64; 3], hi: [f64; 3]) -> Self {
+        // n = r × c, c × n = r·|c|² − c·(c·r), n × r = c·|r|² − r·(r·c), expanded in y.
+        let (n0, n1) = (cross(r0, c), cross(r1, c));
+        let (t0, t1) = (cross(c, n0), cross(c, n1));
+        let (u0, u1, u2) = (cross(n0, r0), axpy(cross(n0, r1), 1.0, cross(n1, r0)), cross(n1, r1));
+        let mut rows = BoxRows {
+            s: [[0.0; 8]; 2],
+            t: [[0.0; 8]; 2],
+            u: [[0.0; 8]; 3],
+            size: [0.0; 8],
+            n0,
+            n1,
+            line: Line::Misses,
+        };
+        for i in 0..8 {
+            let p: [f64; 3] = std::array::from_fn(|k| if i >> k & 1 == 1 { hi[k] } else { lo[k] });
+            rows.s[0][i] = dot(n0, p);
+            rows.s[1][i] = dot(n1, p);
+            rows.t[0][i] = dot(t0, p);
+            rows.t[1][i] = dot(t1, p);
+            rows.u[0][i] = dot(u0, p);
+            rows.u[1][i] = dot(u1, p);
+            rows.u[2][i] = dot(u2, p);
+            rows.size[i] = p[0].abs() + p[1].abs() + p[2].abs();
         }
-        strip[k] = true;
-        lines[n] = (r[k], c[k], lo[k]);
-        lines[n + 1] = (r[k], c[k], hi[k]);
-        n += 2;
+        // The line u·c against the box, widened by 1e-9 of the box's coordinates.
+        let (mut ua, mut ub) = (f64::NEG_INFINITY, f64::INFINITY);
+        for k in 0..3 {
+            let tol = 1e-9 * (1.0 + lo[k].abs() + hi[k].abs());
+            let (a, b) = (lo[k] - tol, hi[k] + tol);
+            if c[k] != 0.0 {
+                let (p, q) = (a / c[k], b / c[k]);
+                ua = ua.max(p.min(q));
+                ub = ub.min(p.max(q));
+            } else if a > 0.0 || b < 0.0 {
+                ua = f64::INFINITY;
+            }
+        }
+        rows.line = if ua > ub {
+            Line::Misses
+        } else if ua <= 0.0 && ub >= 0.0 {
+            Line::All
+        } else if ub > 0.0 {
+            Line::Pos
+        } else {
+            Line::Neg
+        };
+        rows
     }
-    lines[n] = (1.0, 0.0, 0.0);
-    n += 1;
-    let feasible = |t: f64, u: f64| {
-        t >= -1e-12 * (1.0 + u.abs())
-            && (0..3).all(|k| {
-                let v = r[k] * t + c[k] * u;
-                let tol = 1e-9 * (1.0 + lo[k].abs() + hi[k].abs() + (r[k] * t).abs() + (c[k] * u).abs());
-                !strip[k] || (v >= lo[k] - tol && v <= hi[k] + tol)
-            })
-    };
-    let (mut x_lo, mut x_hi, mut any) = (f64::INFINITY, f64::NEG_INFINITY, false);
-    for p in 0..n {
-        for q in p + 1..n {
-            let (ap, bp, vp) = lines[p];
-            let (aq, bq, vq) = lines[q];
-            let det = ap * bq - aq * bp;
-            if det.abs() <= 1e-12 * (ap.abs() + bp.abs()) * (aq.abs() + bq.abs()) {
-                continue;
-            }
-            let t = (vp * bq - vq * bp) / det;
-            let u = (ap * vq - aq * vp) / det;
-            if !(t.is_finite() && u.is_finite() && feasible(t, u)) {
-                continue;
-            }
+
+    /// The range of `x` for which row `y`'s rays meet the box; `None` if none does. Exact up
+    /// to a relative tolerance of 1e-9 (the range is never too small by more).
+    pub fn x_range(&self, y: f64) -> Option<(f64, f64)> {
+        let (mut x_lo, mut x_hi) = match self.line {
+            Line::All => return Some((f64::NEG_INFINITY, f64::INFINITY)),
+            Line::Misses => (f64::INFINITY, f64::NEG_INFINITY),
+            Line::Pos => (f64::INFINITY, f64::INFINITY),
+            Line::Neg => (f64::NEG_INFINITY, f64::NEG_INFINITY),
+        };
+        let n = axpy(self.n0, y, self.n1);
+        let n_abs = dot(n, n).sqrt();
+        let (mut s, mut t, mut u, mut on) = ([0.0; 8], [0.0; 8], [0.0; 8], [false; 8]);
+        for i in 0..8 {
+            s[i] = self.s[0][i] + y * self.s[1][i];
+            t[i] = self.t[0][i] + y * self.t[1][i];
+            u[i] = self.u[0][i] + y * (self.u[1][i] + y * self.u[2][i]);
+            on[i] = s[i].abs() <= 1e-12 * n_abs * self.size[i];
+        }
+        let (pos, neg) = (s.iter().any(|&v| v > 0.0), s.iter().any(|&v| v < 0.0));
+        let meets = (pos && neg) || on.iter().any(|&o| o);
+        if !meets {
+            // The plane misses the box (only the line at t = 0 may touch it).
+            return (self.line != Line::Misses).then_some((x_lo, x_hi));
+        }
+        let mut any = self.line != Line::Misses;
+        let mut take = |x: f64| {
+            x_lo = x_lo.min(x);
+            x_hi = x_hi.max(x);
             any = true;
-            if t > 1e-9 * (1.0 + u.abs()) {
-                x_lo = x_lo.min(u / t);
-                x_hi = x_hi.max(u / t);
-            } else if u > 0.0 {
-                x_hi = f64::INFINITY;
-            } else if u < 0.0 {
-                x_lo = f64::NEG_INFINITY;
-            } else {
-                return Some((f64::NEG_INFINITY, f64::INFINITY));
+        };
+        for i in 0..8 {
+            if on[i] && t[i] > 0.0 {
+                take(u[i] / t[i]);
+            }
+            for bit in [1, 2, 4] {
+                let j = i | bit;
+                if i & bit != 0 || (s[i] > 0.0) == (s[j] > 0.0) || s[i] == 0.0 || s[j] == 0.0 {
+                    continue;
+                }
+                let (nt, nu) = (s[i] * t[j] - s[j] * t[i], s[i] * u[j] - s[j] * u[i]);
+                // The vertex's t = nt / (s_i − s_j) (times a positive factor) > 0.
+                if (nt > 0.0) == (s[i] > s[j]) && nt != 0.0 {
+                    take(nu / nt);
+                }
             }
         }
+        if !any {
+            return None;
+        }
+        // Infinite ends stay infinite (∞ − ∞ would be NaN).
+        let widen = |x: f64| if x.is_finite() { 1e-9 * (1.0 + x.abs()) } else { 0.0 };
+        Some((x_lo - widen(x_lo), x_hi + widen(x_hi)))
     }
-    // Only vertices on t = 0 leave (∞, ∞) or (−∞, −∞): no finite column hits.
-    any.then_some((x_lo, x_hi))
 }
 
 #[cfg(test)]
@@ -220,7 +312,10 @@ mod tests {
             let e = [rnd().abs() * 3.0 + 0.01, rnd().abs() * 3.0 + 0.01, rnd().abs() * 3.0 + 0.01];
             let lo = a;
             let hi = [a[0] + e[0], a[1] + e[1], a[2] + e[2]];
-            let range = x_range(r, c, lo, hi);
+            // The same row as a member of a family r0 + y·r1.
+            let (r1, y) = ([rnd(), rnd(), rnd()], rnd() * 2.0);
+            let r0 = axpy(r, -y, r1);
+            let range = BoxRows::new(r0, r1, c, lo, hi).x_range(y);
             let mut hit_lo = f64::INFINITY;
             let mut hit_hi = f64::NEG_INFINITY;
             for k in -2000..=2000 {

@@ -18,13 +18,15 @@
 //!
 //! Per chunk of up to 128 pixels, in passes so that the arithmetic vectorises: offsets and
 //! inverse footprint; the checkerboard; per octave active anywhere in the chunk (an octave
-//! inactive at the chunk's finest footprint is skipped, exactly) its cell indices and
-//! smoothstepped fractions, then its table loads (scalar, arithmetic four pixels at a time);
-//! then `fast_ln(albedo) + ln(shade)`.
+//! inactive at the chunk's finest footprint is skipped, exactly) its cell indices, smoothstepped
+//! fractions and weights, then its cells copied out of the table (one 16-byte load and store
+//! per pixel: the only scalar pass) and evaluated from the copy; then `fast_ln(albedo) +
+//! ln(shade)`. Keeping the table loads in a pass of their own is faster than fusing them
+//! with the arithmetic (measured: ~5.8 vs ~8.5 ns/pixel at 346×260).
 
 use nalgebra::Vector3;
 
-use super::super::texture::lattice::{CellWindow, LatticeTable, eval};
+use super::super::texture::lattice::{CellWindow, LatticeTable};
 use super::super::texture::{
     ALBEDO_MAX, ALBEDO_MIN, CHECKER_AMP, CHECKER_M, COARSE_AMP, COARSE_CELL_M, FINE_AMP, FINE_CELL_M,
     FINE_SEED_XOR, fast_ln,
@@ -32,7 +34,7 @@ use super::super::texture::{
 
 const CELLS: [f64; 2] = [COARSE_CELL_M, FINE_CELL_M];
 const AMPS: [f64; 2] = [COARSE_AMP, FINE_AMP];
-/// Pixels per chunk of the per-pixel passes (scratch on the stack: 8 arrays × 0.5 kB).
+/// Pixels per chunk of the per-pixel passes (scratch: 4 arrays × 0.5 kB).
 const CHUNK: usize = 128;
 
 /// Where an octave's table sits relative to the camera this render.
@@ -131,12 +133,19 @@ impl TexFunc {
     }
 }
 
-/// `x.floor()` for |x| ≤ 2²², in float arithmetic only: SSE2 has no rounding instruction
-/// and Rust's saturating float → int casts do not vectorise. Adding and subtracting 1.5·2²³
-/// rounds to the nearest integer. Callers keep |x| < 2²² (offsets clamped to 400 km, cells
-/// ≥ 0.12 m).
+/// `x.floor()` for |x| ≤ 2²², vectorisable: with SSE4.1 (x86-64-v2 and later) `floor` is one
+/// rounding instruction; on the SSE2 baseline it would be a libm call, so there it is done in
+/// float arithmetic: adding and subtracting 1.5·2²³ rounds to the nearest integer. Both are
+/// exact in that range, so the result does not depend on the target. Callers keep
+/// |x| < 2²² (offsets clamped to 400 km, cells ≥ 0.12 m).
 #[inline(always)]
 fn floor32(x: f32) -> f32 {
+    if cfg!(target_feature = "sse4.1") { x.floor() } else { floor_by_rounding(x) }
+}
+
+/// [`floor32`]'s SSE2 form.
+#[inline(always)]
+fn floor_by_rounding(x: f32) -> f32 {
     const ROUND: f32 = 12_582_912.0;
     let r = (x + ROUND) - ROUND;
     if r > x { r - 1.0 } else { r }
@@ -180,16 +189,18 @@ pub struct Scratch {
     pt: [f32; CHUNK],
     ifp: [f32; CHUNK],
     v: [f32; CHUNK],
-    idx: [[u32; CHUNK]; 2],
-    sx: [[f32; CHUNK]; 2],
-    sy: [[f32; CHUNK]; 2],
-    w: [[f32; CHUNK]; 2],
+    idx: [u32; CHUNK],
+    sx: [f32; CHUNK],
+    sy: [f32; CHUNK],
+    w: [f32; CHUNK],
+    /// The pixels' cells of one octave, copied out of its table.
+    cell: [[f32; 4]; CHUNK],
 }
 
 impl Default for Scratch {
     fn default() -> Self {
         let z = [0.0; CHUNK];
-        Scratch { ps: z, pt: z, ifp: z, v: z, idx: [[0; CHUNK]; 2], sx: [z; 2], sy: [z; 2], w: [z; 2] }
+        Scratch { ps: z, pt: z, ifp: z, v: z, idx: [0; CHUNK], sx: z, sy: z, w: z, cell: [[0.0; 4]; CHUNK] }
     }
 }
 
@@ -208,7 +219,7 @@ pub fn shade_run(
     out: &mut [f32],
 ) {
     let (r, c) = rc;
-    let Scratch { ps, pt, ifp, v, idx, sx, sy, w } = scratch;
+    let Scratch { ps, pt, ifp, v, idx, sx, sy, w, cell } = scratch;
     let [s_ax, t_ax, n_ax] = func.axes;
     let (rs, cs, rt, ct, rn, cn) = (r[s_ax], c[s_ax], r[t_ax], c[t_ax], r[n_ax], c[n_ax]);
     let clamp2 = face.clamp * face.clamp;
@@ -247,23 +258,16 @@ pub fn shade_run(
                 v[i] += lod(CHECKER_M as f32, ifp[i]) * (CHECKER_AMP as f32 * (1.0 - 2.0 * odd));
             }
         }
-        // Pass 2 (vectorised), per active octave: cells, fractions, weights.
-        let active = [func.views[0].cell * max_ifp > 2.0, func.views[1].cell * max_ifp > 2.0];
+        // Pass 2, per octave active anywhere in the chunk: cell, smoothstepped fractions,
+        // weight, the cell's table entry (loads into vectors) and its weighted value.
         for k in 0..2 {
-            if active[k] {
-                let view = &func.views[k];
-                let (idx, sx, sy, w) = (&mut idx[k][..n], &mut sx[k][..n], &mut sy[k][..n], &mut w[k][..n]);
+            let view = &func.views[k];
+            if view.cell * max_ifp > 2.0 {
+                let (idx, sx, sy, w) = (&mut idx[..n], &mut sx[..n], &mut sy[..n], &mut w[..n]);
                 for i in 0..n {
                     (idx[i], sx[i], sy[i], w[i]) = octave(view, ps[i], pt[i], ifp[i]);
                 }
-            }
-        }
-        // Pass 3 (scalar loads, vector arithmetic): the active octaves, weighted (weight 0
-        // where inactive; an index outside the table reads a zero cell, so no branch).
-        for k in 0..2 {
-            if active[k] {
-                let cells = func.tables[k].cells();
-                accumulate(cells, &idx[k][..n], &sx[k][..n], &sy[k][..n], &w[k][..n], v);
+                accumulate(func.tables[k].cells(), idx, sx, sy, w, &mut cell[..n], v);
             }
         }
         // Pass 4 (vectorised): log intensity.
@@ -274,24 +278,32 @@ pub fn shade_run(
     }
 }
 
-/// `v += w·eval(cell[idx], sx, sy)` over a chunk: the cells are loaded one by one (SSE2 has
-/// no gather), four pixels at a time so that the arithmetic is done on vectors.
+/// `v += w·eval(cell, sx, sy)` of one octave over a chunk (see [`octave`]). An index past the
+/// table's end (only where the weight is 0) is clamped to its last cell, which adds
+/// `0·finite = 0`: the same as a zero cell, without a branch, so that the loop vectorises
+/// (the table loads go lane by lane into vectors).
 #[inline(always)]
-fn accumulate(cells: &[[f32; 4]], idx: &[u32], sx: &[f32], sy: &[f32], w: &[f32], v: &mut [f32]) {
-    const ZERO: [f32; 4] = [0.0; 4];
+fn accumulate(
+    cells: &[[f32; 4]],
+    idx: &[u32],
+    sx: &[f32],
+    sy: &[f32],
+    w: &[f32],
+    cell: &mut [[f32; 4]],
+    v: &mut [f32],
+) {
     let n = v.len();
-    let (idx, sx, sy, w) = (&idx[..n], &sx[..n], &sy[..n], &w[..n]);
-    let quads = n / 4 * 4;
-    for i in (0..quads).step_by(4) {
-        let q: [&[f32; 4]; 4] = std::array::from_fn(|l| cells.get(idx[i + l] as usize).unwrap_or(&ZERO));
-        let k: [[f32; 4]; 4] = std::array::from_fn(|c| std::array::from_fn(|l| q[l][c]));
-        for l in 0..4 {
-            let (x, y) = (sx[i + l], sy[i + l]);
-            v[i + l] += w[i + l] * (k[0][l] + k[1][l] * x + (k[2][l] + k[3][l] * x) * y);
-        }
+    let (idx, sx, sy, w, cell) = (&idx[..n], &sx[..n], &sy[..n], &w[..n], &mut cell[..n]);
+    let Some(last) = cells.len().checked_sub(1) else { return };
+    // Copy out (one 16-byte load and store per pixel), then evaluate from the copy
+    // (vectorised, the four coefficients de-interleaved by shuffles).
+    for i in 0..n {
+        cell[i] = cells[(idx[i] as usize).min(last)];
     }
-    for i in quads..n {
-        v[i] += w[i] * eval(cells.get(idx[i] as usize).unwrap_or(&ZERO), sx[i], sy[i]);
+    for i in 0..n {
+        let k = &cell[i];
+        let (x, y) = (sx[i], sy[i]);
+        v[i] += w[i] * (k[0] + k[1] * x + (k[2] + k[3] * x) * y);
     }
 }
 
@@ -306,4 +318,48 @@ fn max_of(v: &[f32]) -> f32 {
     }
     let rest = chunks.remainder().iter().fold(f32::NEG_INFINITY, |a, &b| if b > a { b } else { a });
     m.iter().fold(rest, |a, &b| if b > a { b } else { a })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn both_floors_are_exact_in_their_range() {
+        let mut checked = 0;
+        // A dense stretch around 0 and powers of two up to 2²² (where the rounding trick is
+        // most fragile), with their neighbours.
+        let dense = (0..20_000).map(|k| (k as f32 - 10_000.0) * 0.0371);
+        let wide = (0..=22).flat_map(|e| [1.5f32, 1.0, 0.75].map(|m| m * (1u32 << e) as f32));
+        for x in dense.chain(wide) {
+            for v in [x, -x, x + 0.5, x.next_up(), x.next_down()] {
+                assert_eq!(floor32(v), v.floor(), "{v}");
+                assert_eq!(floor_by_rounding(v), v.floor(), "{v}");
+                checked += 1;
+            }
+        }
+        for v in [0.0f32, -0.0, 1e-30, -1e-30, 0.999_999_9, -0.999_999_9, 1.0, -1.0] {
+            assert_eq!(floor32(v), v.floor(), "{v}");
+            assert_eq!(floor_by_rounding(v), v.floor(), "{v}");
+        }
+        assert!(checked > 10_000, "{checked}");
+    }
+
+    #[test]
+    fn accumulate_treats_an_index_past_the_table_as_a_zero_cell() {
+        let cells = [[0.1f32, 0.2, 0.3, 0.4], [-0.2, 0.1, 0.05, -0.3]];
+        let idx = [0u32, 1, 2, 7_000_000, 1, 0];
+        let sx = [0.0f32, 0.5, 0.25, 0.75, 1.0, 0.3];
+        let sy = [0.0f32, 0.5, 0.75, 0.25, 0.0, 0.9];
+        // Out-of-table cells only ever get weight 0.
+        let w = [1.0f32, 0.5, 0.0, 0.0, 0.25, 1.0];
+        let mut cell = [[0.0f32; 4]; 6];
+        let mut v = [0.5f32; 6];
+        accumulate(&cells, &idx, &sx, &sy, &w, &mut cell, &mut v);
+        for i in 0..6 {
+            let k = cells.get(idx[i] as usize).copied().unwrap_or([0.0; 4]);
+            let want = 0.5 + w[i] * (k[0] + k[1] * sx[i] + (k[2] + k[3] * sx[i]) * sy[i]);
+            assert_eq!(v[i].to_bits(), want.to_bits(), "{i}");
+        }
+    }
 }

@@ -5,16 +5,16 @@
 //! cross one of its thresholds (a lane mask: [`super`] runs its scalar event pass on those) and
 //! is any pixel still settling (then it stays on the active list). The loop is straight-line
 //! f32 arithmetic over fixed-size arrays with masks instead of branches, so LLVM turns it
-//! into SSE2 code; the low-pass variant is a const parameter, so each is its own loop.
+//! into AVX2 code (the build's target level; SSE2 also works); the low-pass variant is a const parameter, so each is its own loop.
 
 use super::gain::lowpass_gain;
 
-/// Pixels per chunk: four SSE2 vectors, short enough that a firing chunk's scalar pass stays
+/// Pixels per chunk: two AVX2 vectors, short enough that a firing chunk's scalar pass stays
 /// cheap, long enough that the per-chunk branch is amortised. A span's last `len % 16`
 /// pixels go through the same kernel in chunks of [`TAIL_LANES`] and then of one.
 pub(super) const LANES: usize = 16;
-/// Pixels per chunk of a span's tail: one SSE2 vector.
-pub(super) const TAIL_LANES: usize = 4;
+/// Pixels per chunk of a span's tail: one AVX2 vector (the unit spans are padded to).
+pub(super) const TAIL_LANES: usize = 8;
 
 /// Low-passed pixels closer than this to their input are settled and snap to it (ln units;
 /// 1 % of the default threshold).

@@ -291,3 +291,72 @@ fn active_spans_keep_a_low_passed_pixel_updated_until_it_settles() {
     assert_eq!(out.len(), 7, "floor(1.5 / 0.2) crossings: {out:?}");
     assert_eq!(out, out_ref);
 }
+
+/// Eq. (1) with refractory period, pixel by pixel, written plainly (no low-pass, no noise):
+/// the reference for [`refractory_pixels_match_a_plain_per_pixel_model_exactly`]. Returns
+/// the events and the number of suppressed crossings.
+fn plain_model(dvs: &DvsEmulator, frames: &[(u64, Frame)]) -> (Vec<RawEvent>, u64) {
+    let refr = dvs.config().refractory_us as i64;
+    let n = (W * H) as usize;
+    let mut l_ref = frames[0].1.log_i.clone();
+    let mut last = vec![i64::MIN / 2; n];
+    let (mut out, mut suppressed) = (Vec::new(), 0);
+    for w in frames.windows(2) {
+        let ((t0, f0), (t1, f1)) = (&w[0], &w[1]);
+        let dt = t1 - t0;
+        for i in 0..n {
+            let (x0, x1) = (f0.log_i[i], f1.log_i[i]);
+            let (c_on, c_off) = dvs.thresholds(i as u32 % W, i as u32 / W);
+            let diff = x1 - l_ref[i];
+            if !(diff >= c_on || -diff >= c_off) {
+                continue;
+            }
+            let (c, on) = if diff > 0.0 { (c_on, true) } else { (c_off, false) };
+            let span = x1 - x0;
+            for _ in 0..((diff.abs() / c) as u32).min(10_000) {
+                let level = l_ref[i] + if on { c } else { -c };
+                let frac = if span.abs() > 1e-12 { ((level - x0) / span).clamp(0.0, 1.0) } else { 1.0 };
+                let t = t0 + (frac as f64 * dt as f64 + 0.5) as i64 as u64;
+                if t as i64 - last[i] < refr {
+                    suppressed += 1;
+                    break;
+                }
+                last[i] = t as i64;
+                l_ref[i] = level;
+                out.push(RawEvent { t_us: t, x: (i as u32 % W) as u16, y: (i as u32 / W) as u16, on });
+            }
+        }
+    }
+    (out, suppressed)
+}
+
+#[test]
+fn refractory_pixels_match_a_plain_per_pixel_model_exactly() {
+    // Mismatched thresholds and a dead time of about one to three sample intervals, with
+    // pixels moving at different rates in both directions: some crossings fall in the dead
+    // time with the whole interval (held back before the event pass), some only partly.
+    let cfg = DvsConfig { threshold_sigma: 0.03, refractory_us: 700, ..DvsConfig::clean() };
+    let mut dvs = DvsEmulator::new(cfg, W, H, 9);
+    let mut frames = Vec::new();
+    let mut t = 0;
+    for k in 0..120u64 {
+        let log_i = (0..W * H)
+            .map(|i| {
+                let rate = 0.02 + 0.01 * (i % 29) as f32;
+                let phase = (i % 7) as f32;
+                -2.0 + (rate * k as f32 + phase).sin() * (0.3 + 0.05 * (i % 11) as f32)
+            })
+            .collect();
+        frames.push((t, Frame::from_log(W, H, log_i)));
+        t += 250 + 97 * (k % 5);
+    }
+    let mut out = Vec::new();
+    for (t, f) in &frames {
+        dvs.process(*t, f, Changed::All, &mut out);
+    }
+    let (want, suppressed) = plain_model(&dvs, &frames);
+    assert!(want.len() > 2000 && suppressed > 1000, "{} events, {suppressed} suppressed", want.len());
+    assert_eq!(out, want, "same events in the same order");
+    assert_eq!(dvs.stats().refractory_suppressed, suppressed);
+    assert_eq!(dvs.stats().signal_events, want.len() as u64);
+}

@@ -4,7 +4,7 @@ use nalgebra::Vector3;
 
 use super::{hovering, ring_scene};
 use crate::camera::model::CameraModel;
-use crate::camera::render::ring_span::{CHUNK_PX, RingRays};
+use crate::camera::render::ring_span::{CHUNK_PX, RingRays, RowLanes};
 use crate::camera::render::{Changed, Renderer};
 use crate::camera::ring::LocalTorus;
 use crate::camera::scene::{Lighting, Scene, SceneGate, Wall};
@@ -356,6 +356,96 @@ fn incremental_render_equals_full_render_with_two_overlapping_gates() {
             let mut fresh = Renderer::new(cam, 0.0);
             fresh.render(&pose, &scene);
             assert_eq!(inc.frame(), fresh.frame(), "no gate left");
+        }
+    }
+}
+
+#[test]
+fn row_streams_agree_with_the_span_by_span_cast_and_the_exact_path() {
+    let cam = CameraModel::hd1280();
+    let k = cam.intrinsics;
+    let shade = GateShade::new(&Lighting::default());
+    let light = Vector3::new(-0.3, -0.4, -1.0).normalize();
+    let cases = [
+        ("head-on at 2 m", Vector3::new(0.1, 0.05, 2.0), 0.0),
+        ("off-axis at 3 m", Vector3::new(1.2, -0.6, 3.0), 0.0),
+        ("tilted 30° at 2.5 m", Vector3::new(-0.2, 0.1, 2.5), 30.0),
+        ("at 0.5 m", Vector3::new(0.0, 0.85, 0.5), 0.0),
+    ];
+    let w = cam.width;
+    for (name, c, tilt_deg) in cases {
+        let rot = nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), f64::to_radians(tilt_deg));
+        let (lx, ly, lz) = (rot * Vector3::x(), rot * Vector3::y(), rot * Vector3::z());
+        let rays = RingRays {
+            torus: LocalTorus { major_m: 0.85, minor_m: 0.05 },
+            o: rot * (-c),
+            d00: lx * ((0.5 - k.cx) / k.fx) + ly * ((0.5 - k.cy) / k.fy) + lz,
+            d_col: lx / k.fx,
+            d_row: ly / k.fy,
+            light,
+        };
+        let mut lanes = RowLanes::default();
+        let mut flags = [0.0f32; CHUNK_PX];
+        let (mut streams, mut hits, mut compared) = (0, 0, 0);
+        for y in (0..cam.height).step_by(5) {
+            // Runs of several lengths (1 to 90 px: partial blocks of 8, 16 and 32 lanes) from
+            // one edge of the image to the other, with gaps.
+            let mut cols = Vec::new();
+            let mut x = (y * 7) % 13;
+            let mut len = 1 + (y % 9);
+            while x + len <= w {
+                cols.push((x, x + len));
+                x += len + 3 + (len * 5) % 11;
+                len = 1 + (len * 37 + 11) % 90;
+            }
+            let (first, last) = (cols[0].0, cols[cols.len() - 1].1);
+            streams += usize::from(rays.row_is_one_stream(y, first, last));
+            // Over a background at 9.5 m (`base`) and over a frame at 9 m.
+            let base_d = vec![9.5f32; w as usize];
+            let base_l = vec![-1.0f32; w as usize];
+            for with_base in [false, true] {
+                let (mut d_row, mut l_row) = (vec![9.0f32; w as usize], vec![-2.0f32; w as usize]);
+                let (mut d_span, mut l_span) = (d_row.clone(), l_row.clone());
+                let base = with_base.then_some((&base_d[..], &base_l[..]));
+                rays.cast_row::<true>(y, &cols, base, &mut d_row, &mut l_row, &shade, &mut lanes);
+                for &(a, b) in &cols {
+                    let r = a as usize..b as usize;
+                    let bs = base.map(|(d, l)| (&d[r.clone()], &l[r.clone()]));
+                    rays.cast::<true>(a, y, bs, &mut d_span[r.clone()], &mut l_span[r], &shade, &mut flags);
+                }
+                let inside = |x: u32| cols.iter().any(|&(a, b)| a <= x && x < b);
+                for x in 0..w {
+                    let i = x as usize;
+                    if !inside(x) {
+                        assert_eq!((d_row[i], l_row[i]), (9.0, -2.0), "{name}: ({x}, {y}) outside the runs");
+                        continue;
+                    }
+                    let (d0, l0) = if with_base { (9.5, -1.0) } else { (9.0, -2.0) };
+                    let want = rays.exact(x, y, &shade).filter(|h| h.0 < d0).unwrap_or((d0, l0));
+                    hits += usize::from(d_row[i] != d0);
+                    // Either cast within the tolerances of the fast path; the two within f32
+                    // rounding of each other (a silhouette ray may be decided by either path).
+                    for (got_d, got_l) in [(d_row[i], l_row[i]), (d_span[i], l_span[i])] {
+                        let ok = (got_d - want.0).abs() <= (1e-4 * want.0).max(1e-4)
+                            && (got_l - want.1).abs() <= 1e-4;
+                        assert!(ok, "{name}: ({x}, {y}) got {:?}, exact {want:?}", (got_d, got_l));
+                    }
+                    if (d_row[i] == d0) == (d_span[i] == d0) {
+                        compared += 1;
+                        assert!(
+                            (d_row[i] - d_span[i]).abs() <= 2e-6 * d_span[i]
+                                && (l_row[i] - l_span[i]).abs() <= 5e-5,
+                            "{name}: ({x}, {y}) row {:?} vs span {:?}",
+                            (d_row[i], l_row[i]),
+                            (d_span[i], l_span[i])
+                        );
+                    }
+                }
+            }
+        }
+        assert!(hits > 1000 && compared > 10_000, "{name}: {hits} hits, {compared} compared");
+        if name == "head-on at 2 m" {
+            assert!(streams > 100, "{name}: rows cast as one stream: {streams}");
         }
     }
 }
