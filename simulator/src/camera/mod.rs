@@ -12,23 +12,23 @@
 //!
 //! `cargo bench -p neuronav-sim --bench cameras` (one core; 1 s simulated per hover row, 0.2 s
 //! per forward-flight row; gate 2 m ahead sliding at 4 m/s; realistic DVS preset; depth camera
-//! 320×240 at 30 Hz; built for x86-64-v3 as `.cargo/config.toml` sets it), on an otherwise
-//! idle 2-core x86-64 VM (AMD EPYC); `RTF` is simulated seconds per second of this thread's CPU
-//! time:
+//! 320×240 at 30 Hz), on an otherwise idle 2-core x86-64 VM (AMD EPYC). `RTF` is simulated
+//! seconds per second of this thread's CPU time, for the default build (baseline x86-64) and for
+//! `RUSTFLAGS="-C target-cpu=x86-64-v3"` (AVX2 + FMA; what `target-cpu=native` gives here):
 //!
-//! | preset   | motion    | RTF    | before the span rewrite | events / simulated s | renders / s |
-//! |----------|-----------|--------|-------------------------|----------------------|-------------|
-//! | davis346 | hover     | 9.3×   | 1.0–1.2×                | 1.43 M               | 487         |
-//! | vga640   | hover     | 2.2×   | 0.25–0.30×              | 5.11 M               | 901         |
-//! | hd1280   | hover     | 0.39×  | 0.04–0.05×              | 19.0 M               | 1802        |
-//! | davis346 | fwd 1 m/s | 1.8×   | 0.09×                   | 3.25 M               | 580         |
-//! | vga640   | fwd 1 m/s | 0.30×  | 0.02×                   | 12.2 M               | 1075        |
-//! | hd1280   | fwd 1 m/s | 0.04×  | 0.004×                  | 41.1 M               | 2150        |
+//! | preset   | motion    | RTF    | RTF, x86-64-v3 | before the span rewrite | events / sim s | renders / s |
+//! |----------|-----------|--------|----------------|-------------------------|----------------|-------------|
+//! | davis346 | hover     | 6.6×   | 9.3×           | 1.0–1.2×                | 1.43 M         | 487         |
+//! | vga640   | hover     | 1.1×   | 2.2×           | 0.25–0.30×              | 5.11 M         | 901         |
+//! | hd1280   | hover     | 0.20×  | 0.39×          | 0.04–0.05×              | 19.0 M         | 1802        |
+//! | davis346 | fwd 1 m/s | 0.79×  | 1.8×           | 0.09×                   | 3.25 M         | 580         |
+//! | vga640   | fwd 1 m/s | 0.12×  | 0.30×          | 0.02×                   | 12.2 M         | 1075        |
+//! | hd1280   | fwd 1 m/s | 0.02×  | 0.04×          | 0.004×                  | 41.1 M         | 2150        |
 //!
 //! The targets of ≥ 20× at 346×260 and ≥ 1× at 1280×720 are not met. The work is spans of
 //! pixels end to end: [`render`] builds per-row candidate spans from the projected ring
 //! (1.14× the pixels the ring covers) and casts them in an f32 loop the compiler vectorises
-//! (~5–7 ns per ray), the DVS visits the union of changed and still-settling spans in a
+//! (~5–7 ns per ray with AVX2), the DVS visits the union of changed and still-settling spans in a
 //! vectorised pass (~1.5 ns per visit in cache, ~6 ns in the full pipeline) and handles only
 //! the crossing pixels in scalar code (~15 ns per event), the batcher sorts ~7 ns per event,
 //! and [`background`] costs ~5.5 ns per textured pixel. What is left is the amount of work, not
