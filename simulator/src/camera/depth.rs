@@ -4,7 +4,7 @@
 //! horizontal field of view as an Intel RealSense D435's depth stream, 30 Hz). Depth along
 //! the optical axis gets Gaussian noise of σ = k·z² (stereo: σ_z = z²·σ_disparity/(f·b); a
 //! D435 at 848 px, 50 mm baseline and 0.08 px disparity noise gives k ≈ 0.0025 /m, the
-//! default), is rounded to millimetres and marked [`DEPTH_INVALID`] where nothing is hit,
+//! default), is rounded to millimetres and marked [`DEPTH_INVALID`](neuronav_protocol::depth::DEPTH_INVALID) where nothing is hit,
 //! where it falls outside `[range_min_m, range_max_m]`, and at random dropout pixels. Seeded:
 //! the same seed and scene give the same image. Not modelled: edge flying pixels, IR speckle.
 //!

@@ -31,7 +31,7 @@
 //! is harmless: each span of the work list is lengthened to whole chunks of 8 pixels, one
 //! AVX2 vector (the scalar tail costs more than the extra lanes; 16 visited ~12 % more pixels
 //! at 346×260 for no gain). Both lists are normalised [`Span`]s. Per span, a branch-free
-//! vectorised pass ([`kernel`]) updates the state 16 pixels at a time (then 8, then 1 at the
+//! vectorised pass (`kernel`) updates the state 16 pixels at a time (then 8, then 1 at the
 //! array's end) and returns a lane mask of the crossing pixels. A crossing chunk's last-event
 //! times (a short sequential read, in cache for the event pass) then hold back the crossings
 //! that fall in the dead time until the interval's end — counted as refractory-suppressed,
@@ -45,7 +45,7 @@
 //! a span is a few sequential streams); the last event time (i64 µs) is touched only when a
 //! pixel fires. f32 is enough for log intensities (rendered as f32, thresholds ~0.2, 1e-7
 //! relative rounding); event times and their interpolation stay f64/u64 µs as before. The
-//! intensity-dependent low-pass gain is a polynomial ([`gain`]), not a table lookup.
+//! intensity-dependent low-pass gain is a polynomial (`gain`), not a table lookup.
 //!
 //! # Performance
 //!
