@@ -42,6 +42,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use super::model::CameraModel;
 use super::render::Frame;
 use super::scene::Scene;
+use super::simd;
 use super::texture;
 use surface::{Face, TexFunc};
 
@@ -109,85 +110,13 @@ impl Background {
         let rot = q.to_rotation_matrix();
         let m = rot.matrix();
         let (c0, c1, c2) = (m.column(0).into_owned(), m.column(1).into_owned(), m.column(2).into_owned());
-        let fx = self.model.intrinsics.fx;
-        let w = self.model.width as usize;
         let floor_h = (o.z < scene.floor_down_m).then_some((scene.floor_down_m - o.z) as f32);
         self.prepare(o, [[c2.x, c2.y, c2.z], [c1.x, c1.y, c1.z], [c0.x, c0.y, c0.z]], scene, depth_only);
         let sky_log = scene.lighting.sky_intensity.ln() as f32;
         let c32 = [c0.x as f32, c0.y as f32, c0.z as f32];
-        let k = self.model.intrinsics;
-        let mut min_depth = f32::INFINITY;
-        for (j, &yn) in self.yn.iter().enumerate() {
-            let row = c2 + c1 * yn;
-            let r32 = [row.x as f32, row.y as f32, row.z as f32];
-            rows::start_row(r32, c32, &self.xn, floor_h, &mut self.inv, &mut self.t, &mut self.code);
-            for b in &self.boxes {
-                let Some((x_lo, x_hi)) = b.rows.x_range(yn) else { continue };
-                // Columns whose centre x_n = (i + 0.5 − cx)/fx lies in the range, ±1 column.
-                let col = |x: f64| (x * k.fx + k.cx - 0.5).clamp(-2.0, w as f64 + 2.0);
-                let a = (col(x_lo).floor() - 1.0).max(0.0) as usize;
-                let e = ((col(x_hi).ceil() + 2.0).max(0.0) as usize).min(w);
-                if a >= e {
-                    continue;
-                }
-                let lo = [b.lo[0] as f32, b.lo[1] as f32, b.lo[2] as f32];
-                let hi = [b.hi[0] as f32, b.hi[1] as f32, b.hi[2] as f32];
-                let inv = [&self.inv[0][a..e], &self.inv[1][a..e], &self.inv[2][a..e]];
-                rows::box_pass(inv, lo, hi, b.code, &mut self.t[a..e], &mut self.code[a..e]);
-            }
-            min_depth = min_depth.min(rows::min_of(&self.t));
-            let base = j * w;
-            out.depth_m[base..base + w].copy_from_slice(&self.t);
-            let log_row = &mut out.log_i[base..base + w];
-            if depth_only {
-                log_row.fill(0.0);
-                continue;
-            }
-            // Runs of one surface code; a box's run is split by entry face first.
-            let mut a = 0;
-            while a < w {
-                let code = self.code[a];
-                let e = run_end(&self.code, a, w);
-                if code >= 2 {
-                    let b = &self.boxes[self.box_of_code[((code - 2) / 6) as usize] as usize];
-                    let lo = [b.lo[0] as f32, b.lo[1] as f32, b.lo[2] as f32];
-                    let hi = [b.hi[0] as f32, b.hi[1] as f32, b.hi[2] as f32];
-                    let inv = [&self.inv[0][a..e], &self.inv[1][a..e], &self.inv[2][a..e]];
-                    rows::entry_face(inv, lo, hi, &mut self.code[a..e]);
-                }
-                let mut s = a;
-                while s < e {
-                    let code = self.code[s];
-                    let f = run_end(&self.code, s, e);
-                    if code == 0 {
-                        log_row[s..f].fill(sky_log);
-                    } else {
-                        let face = &self.faces[code as usize];
-                        let func = &self.funcs[face.func];
-                        if func.tabulated {
-                            let (xn, t) = (&self.xn[s..f], &self.t[s..f]);
-                            surface::shade_run(
-                                func,
-                                face,
-                                (r32, c32),
-                                fx as f32,
-                                xn,
-                                t,
-                                &mut self.scratch,
-                                &mut log_row[s..f],
-                            );
-                        } else {
-                            for (i, (v, &t)) in log_row[s..f].iter_mut().zip(&self.t[s..f]).enumerate() {
-                                let xn = ((s + i) as f64 + 0.5 - k.cx) / k.fx;
-                                *v = exact_log(face, func, o, &(row + c0 * xn), t as f64, fx);
-                            }
-                        }
-                    }
-                    s = f;
-                }
-                a = e;
-            }
-        }
+        let frame = RowFrame { o, c: [c0, c1, c2], c32, floor_h, sky_log, depth_only };
+        let min_depth =
+            if simd::baseline_only() { rows_body(self, &frame, out) } else { rows_simd(self, &frame, out) };
         min_depth as f64
     }
 
@@ -267,6 +196,106 @@ impl Background {
             }
         }
     }
+}
+
+/// What the row loop needs of one render's pose.
+struct RowFrame<'a> {
+    o: &'a Vector3<f64>,
+    /// The camera's right, down and optical axes (NED), and the right axis in f32.
+    c: [Vector3<f64>; 3],
+    c32: [f32; 3],
+    floor_h: Option<f32>,
+    sky_log: f32,
+    depth_only: bool,
+}
+
+/// [`rows_body`] compiled for AVX-512 and AVX2 too, chosen at run time ([`simd`]).
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512dq+avx512vl", "x86_64+avx2"))]
+fn rows_simd(bg: &mut Background, fr: &RowFrame<'_>, out: &mut Frame) -> f32 {
+    rows_body(bg, fr, out)
+}
+
+/// The row loop of [`Background::render`]: geometry, then texture, row by row; returns the
+/// nearest depth, m.
+#[inline(always)]
+fn rows_body(bg: &mut Background, fr: &RowFrame<'_>, out: &mut Frame) -> f32 {
+    let RowFrame { o, c: [c0, c1, c2], c32, floor_h, sky_log, depth_only } = *fr;
+    let fx = bg.model.intrinsics.fx;
+    let k = bg.model.intrinsics;
+    let w = bg.model.width as usize;
+    let mut min_depth = f32::INFINITY;
+    for (j, &yn) in bg.yn.iter().enumerate() {
+        let row = c2 + c1 * yn;
+        let r32 = [row.x as f32, row.y as f32, row.z as f32];
+        rows::start_row(r32, c32, &bg.xn, floor_h, &mut bg.inv, &mut bg.t, &mut bg.code);
+        for b in &bg.boxes {
+            let Some((x_lo, x_hi)) = b.rows.x_range(yn) else { continue };
+            // Columns whose centre x_n = (i + 0.5 − cx)/fx lies in the range, ±1 column.
+            let col = |x: f64| (x * k.fx + k.cx - 0.5).clamp(-2.0, w as f64 + 2.0);
+            let a = (col(x_lo).floor() - 1.0).max(0.0) as usize;
+            let e = ((col(x_hi).ceil() + 2.0).max(0.0) as usize).min(w);
+            if a >= e {
+                continue;
+            }
+            let lo = [b.lo[0] as f32, b.lo[1] as f32, b.lo[2] as f32];
+            let hi = [b.hi[0] as f32, b.hi[1] as f32, b.hi[2] as f32];
+            let inv = [&bg.inv[0][a..e], &bg.inv[1][a..e], &bg.inv[2][a..e]];
+            rows::box_pass(inv, lo, hi, b.code, &mut bg.t[a..e], &mut bg.code[a..e]);
+        }
+        min_depth = min_depth.min(rows::min_of(&bg.t));
+        let base = j * w;
+        out.depth_m[base..base + w].copy_from_slice(&bg.t);
+        let log_row = &mut out.log_i[base..base + w];
+        if depth_only {
+            log_row.fill(0.0);
+            continue;
+        }
+        // Runs of one surface code; a box's run is split by entry face first.
+        let mut a = 0;
+        while a < w {
+            let code = bg.code[a];
+            let e = run_end(&bg.code, a, w);
+            if code >= 2 {
+                let b = &bg.boxes[bg.box_of_code[((code - 2) / 6) as usize] as usize];
+                let lo = [b.lo[0] as f32, b.lo[1] as f32, b.lo[2] as f32];
+                let hi = [b.hi[0] as f32, b.hi[1] as f32, b.hi[2] as f32];
+                let inv = [&bg.inv[0][a..e], &bg.inv[1][a..e], &bg.inv[2][a..e]];
+                rows::entry_face(inv, lo, hi, &mut bg.code[a..e]);
+            }
+            let mut s = a;
+            while s < e {
+                let code = bg.code[s];
+                let f = run_end(&bg.code, s, e);
+                if code == 0 {
+                    log_row[s..f].fill(sky_log);
+                } else {
+                    let face = &bg.faces[code as usize];
+                    let func = &bg.funcs[face.func];
+                    if func.tabulated {
+                        let (xn, t) = (&bg.xn[s..f], &bg.t[s..f]);
+                        surface::shade_run(
+                            func,
+                            face,
+                            (r32, c32),
+                            fx as f32,
+                            xn,
+                            t,
+                            &mut bg.scratch,
+                            &mut log_row[s..f],
+                        );
+                    } else {
+                        for (i, (v, &t)) in log_row[s..f].iter_mut().zip(&bg.t[s..f]).enumerate() {
+                            let xn = ((s + i) as f64 + 0.5 - k.cx) / k.fx;
+                            *v = exact_log(face, func, o, &(row + c0 * xn), t as f64, fx);
+                        }
+                    }
+                }
+                s = f;
+            }
+            a = e;
+        }
+    }
+    min_depth
 }
 
 /// End of the run of equal codes starting at `a`, at most `end`. Blocks of 16 codes are

@@ -376,23 +376,19 @@ impl DvsEmulator {
         }
         self.active.clear();
         let ready_before_us = t_us as i64 - iv.refractory_us;
-        for &s in &work {
-            match mode {
-                LP_OFF => self.span::<LP_OFF>(s, lp, ready_before_us, &frame.log_i),
-                LP_CONST => self.span::<LP_CONST>(s, lp, ready_before_us, &frame.log_i),
-                _ => self.span::<LP_INTENSITY>(s, lp, ready_before_us, &frame.log_i),
-            }
-            if self.fired.len() >= FIRE_BATCH {
-                self.fire(&iv, out);
-            }
+        let log_i = &frame.log_i;
+        if super::simd::baseline_only() {
+            visit_work_body(self, &work, mode, lp, ready_before_us, log_i, &iv, out);
+        } else {
+            visit_work_simd(self, &work, mode, lp, ready_before_us, log_i, &iv, out);
         }
-        self.fire(&iv, out);
         self.stats.pixels_processed += span::pixel_count(&work) as u64;
         self.work = work;
         self.noise(t0, dt_us, frame, out);
     }
 
     /// Processes the pixels of `s`: state update, events, and `s`'s share of the active list.
+    #[inline(always)]
     fn span<const MODE: u8>(&mut self, s: Span, lp: Lowpass, ready_before_us: i64, log_i: &[f32]) {
         let r = s.range();
         let mut st = SpanState {
@@ -450,6 +446,7 @@ impl DvsEmulator {
     /// The event pass over the pixels the spans flagged since the last one, in pixel order.
     /// Their state was read by the span pass a moment ago (their last-event times included,
     /// see [`chunk`]), so it is in cache.
+    #[inline(always)]
     fn fire(&mut self, iv: &Interval, out: &mut Vec<RawEvent>) {
         let mut counts = EventCounts::default();
         for &(i, x0) in &self.fired {
@@ -500,6 +497,48 @@ impl DvsEmulator {
             }
         }
     }
+}
+
+/// [`visit_work_body`] compiled for AVX-512 and AVX2 too, chosen at run time ([`super::simd`]).
+#[allow(clippy::too_many_arguments)]
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512dq+avx512vl", "x86_64+avx2"))]
+fn visit_work_simd(
+    dvs: &mut DvsEmulator,
+    work: &[Span],
+    mode: u8,
+    lp: Lowpass,
+    ready_before_us: i64,
+    log_i: &[f32],
+    iv: &Interval,
+    out: &mut Vec<RawEvent>,
+) {
+    visit_work_body(dvs, work, mode, lp, ready_before_us, log_i, iv, out);
+}
+
+/// The span and event passes of one sample over the work list.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn visit_work_body(
+    dvs: &mut DvsEmulator,
+    work: &[Span],
+    mode: u8,
+    lp: Lowpass,
+    ready_before_us: i64,
+    log_i: &[f32],
+    iv: &Interval,
+    out: &mut Vec<RawEvent>,
+) {
+    for &s in work {
+        match mode {
+            LP_OFF => dvs.span::<LP_OFF>(s, lp, ready_before_us, log_i),
+            LP_CONST => dvs.span::<LP_CONST>(s, lp, ready_before_us, log_i),
+            _ => dvs.span::<LP_INTENSITY>(s, lp, ready_before_us, log_i),
+        }
+        if dvs.fired.len() >= FIRE_BATCH {
+            dvs.fire(iv, out);
+        }
+    }
+    dvs.fire(iv, out);
 }
 
 /// Updates the `N` pixels of the span from `base` and queues the chunk for the event pass if

@@ -50,6 +50,7 @@ pub mod render;
 pub mod ring;
 pub mod scene;
 pub mod shade;
+pub mod simd;
 pub mod span;
 pub mod suite;
 pub mod texture;

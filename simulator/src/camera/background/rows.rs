@@ -30,6 +30,7 @@ fn mx(a: f32, b: f32) -> f32 {
 /// Per row: reciprocal direction components and the floor as the first candidate surface.
 /// `floor_h` = floor height below the camera (m, > 0), `None` if the camera is not above it.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub fn start_row(
     r: [f32; 3],
     c: [f32; 3],
@@ -60,6 +61,7 @@ pub fn start_row(
 /// it and `code` becomes `box_code` (the box's face `2 + 6·k`; which face is decided later,
 /// by [`entry_face`], for the pixels the box wins). `lo`, `hi`: the box's corners relative
 /// to the camera, m.
+#[inline(always)]
 pub fn box_pass(
     inv: [&[f32]; 3],
     lo: [f32; 3],
@@ -86,6 +88,7 @@ pub fn box_pass(
 /// For a run of columns that all see one box: adds to `code` (the box's `2 + 6·k`) its entry
 /// face's `2·axis + neg`, chosen as the reference does (x, unless y enters strictly later,
 /// unless z does; `neg` when the ray goes towards −axis, i.e. enters the `+axis` face).
+#[inline(always)]
 pub fn entry_face(inv: [&[f32]; 3], lo: [f32; 3], hi: [f32; 3], code: &mut [u32]) {
     let n = code.len();
     let (ix, iy, iz) = (&inv[0][..n], &inv[1][..n], &inv[2][..n]);
@@ -105,6 +108,7 @@ pub fn entry_face(inv: [&[f32]; 3], lo: [f32; 3], hi: [f32; 3], code: &mut [u32]
 }
 
 /// Smallest value of a slice (∞ if empty), vectorised with 8 independent lanes.
+#[inline(always)]
 pub fn min_of(v: &[f32]) -> f32 {
     let mut m = [f32::INFINITY; 8];
     let mut chunks = v.chunks_exact(8);

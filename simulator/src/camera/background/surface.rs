@@ -208,6 +208,7 @@ impl Default for Scratch {
 /// normalised coordinates, `t` their depths, `d(x) = r + c·x` the ray directions (NED, `rc`
 /// = `(r, c)`); writes `out` (same length).
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub fn shade_run(
     func: &TexFunc,
     face: &Face,

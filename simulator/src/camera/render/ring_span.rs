@@ -238,97 +238,11 @@ impl RingRays {
         shade: &GateShade,
         lanes: &mut RowLanes,
     ) -> usize {
-        let (Some(&(first, _)), Some(&(_, last))) = (cols.first(), cols.last()) else { return 0 };
-        let x_ref = (first + last - 1) / 2;
-        let params = self.row_reference(y, first, last);
-        let Some(params) = params else {
-            let mut exact = 0;
-            for &(x0, x1) in cols {
-                let r = x0 as usize..x1 as usize;
-                let base = base.map(|(d, l)| (&d[r.clone()], &l[r.clone()]));
-                exact += self.cast::<SHADE>(
-                    x0,
-                    y,
-                    base,
-                    &mut depth[r.clone()],
-                    &mut log_i[r],
-                    shade,
-                    &mut lanes.flags,
-                );
-            }
-            return exact;
-        };
-        // The lanes: column offsets from the reference (exact in f32), padded to whole blocks.
-        let n: usize = cols.iter().map(|&(a, b)| (b - a) as usize).sum();
-        let padded = n.div_ceil(8) * 8;
-        if lanes.kk.len() < padded {
-            lanes.kk.resize(padded, 0.0);
-            lanes.t_hit.resize(padded, 0.0);
-            lanes.li.resize(padded, 0.0);
-            lanes.flag.resize(padded, 0);
+        if crate::camera::simd::baseline_only() {
+            cast_row_body::<SHADE>(self, y, cols, base, depth, log_i, shade, lanes)
+        } else {
+            cast_row_simd::<SHADE>(self, y, cols, base, depth, log_i, shade, lanes)
         }
-        let kk = &mut lanes.kk[..padded];
-        let mut p = 0;
-        for &(x0, x1) in cols {
-            let d0 = x0 as i32 - x_ref as i32;
-            for (i, v) in kk[p..p + (x1 - x0) as usize].iter_mut().enumerate() {
-                *v = (d0 + i as i32) as f32;
-            }
-            p += (x1 - x0) as usize;
-        }
-        // Padding lanes: any offset will do (their results are not used).
-        kk[n..].fill(0.0);
-        let mut b = 0;
-        while b < padded {
-            let m = [32, 16, 8].into_iter().find(|&m| padded - b >= m).expect("padded to 8");
-            let r = b..b + m;
-            let (kk, t, li, fl) =
-                (&kk[r.clone()], &mut lanes.t_hit[r.clone()], &mut lanes.li[r.clone()], &mut lanes.flag[r]);
-            macro_rules! block {
-                ($n:literal) => {
-                    params.block::<SHADE, $n>(
-                        kk.try_into().expect("block"),
-                        shade,
-                        t.try_into().expect("block"),
-                        li.try_into().expect("block"),
-                        fl.try_into().expect("block"),
-                    )
-                };
-            }
-            match m {
-                32 => block!(32),
-                16 => block!(16),
-                _ => block!(8),
-            }
-            b += m;
-        }
-        // Back into the row, span by span; then the flagged rays, exactly.
-        let mut exact = 0;
-        let mut p = 0;
-        for &(x0, x1) in cols {
-            let len = (x1 - x0) as usize;
-            let (r, l) = (x0 as usize..x1 as usize, p..p + len);
-            let flag = &lanes.flag[l.clone()];
-            let (dc, lc) = (&mut depth[r.clone()], &mut log_i[r.clone()]);
-            let bc = base.map(|(d, li)| (&d[r.clone()], &li[r]));
-            write_run::<SHADE>(bc, dc, lc, &lanes.t_hit[l.clone()], &lanes.li[l]);
-            let flagged = flag.iter().sum::<u32>() as usize;
-            if flagged > 0 {
-                exact += flagged;
-                for (k, _) in flag.iter().enumerate().filter(|(_, f)| **f != 0) {
-                    if let Some((t, li)) = self.exact(x0 + k as u32, y, shade)
-                        && t < dc[k]
-                    {
-                        dc[k] = t;
-                        if SHADE {
-                            lc[k] = li;
-                        }
-                    }
-                }
-            }
-            p += len;
-        }
-        exact
     }
 
     /// Whether [`Self::cast_row`] casts columns `first..last` of row `y` around one reference
@@ -554,6 +468,129 @@ impl Lanes {
             shade.log_i_block(&cos, li_out);
         }
     }
+}
+
+/// [`cast_row_body`] compiled for AVX-512 and AVX2 too, chosen at run time
+/// ([`crate::camera::simd`]).
+#[allow(clippy::too_many_arguments)]
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512dq+avx512vl", "x86_64+avx2"))]
+fn cast_row_simd<const SHADE: bool>(
+    rays: &RingRays,
+    y: u32,
+    cols: &[(u32, u32)],
+    base: Option<(&[f32], &[f32])>,
+    depth: &mut [f32],
+    log_i: &mut [f32],
+    shade: &GateShade,
+    lanes: &mut RowLanes,
+) -> usize {
+    cast_row_body::<SHADE>(rays, y, cols, base, depth, log_i, shade, lanes)
+}
+
+/// The body of [`RingRays::cast_row`].
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn cast_row_body<const SHADE: bool>(
+    rays: &RingRays,
+    y: u32,
+    cols: &[(u32, u32)],
+    base: Option<(&[f32], &[f32])>,
+    depth: &mut [f32],
+    log_i: &mut [f32],
+    shade: &GateShade,
+    lanes: &mut RowLanes,
+) -> usize {
+    let (Some(&(first, _)), Some(&(_, last))) = (cols.first(), cols.last()) else { return 0 };
+    let x_ref = (first + last - 1) / 2;
+    let params = rays.row_reference(y, first, last);
+    let Some(params) = params else {
+        let mut exact = 0;
+        for &(x0, x1) in cols {
+            let r = x0 as usize..x1 as usize;
+            let base = base.map(|(d, l)| (&d[r.clone()], &l[r.clone()]));
+            exact += rays.cast::<SHADE>(
+                x0,
+                y,
+                base,
+                &mut depth[r.clone()],
+                &mut log_i[r],
+                shade,
+                &mut lanes.flags,
+            );
+        }
+        return exact;
+    };
+    // The lanes: column offsets from the reference (exact in f32), padded to whole blocks.
+    let n: usize = cols.iter().map(|&(a, b)| (b - a) as usize).sum();
+    let padded = n.div_ceil(8) * 8;
+    if lanes.kk.len() < padded {
+        lanes.kk.resize(padded, 0.0);
+        lanes.t_hit.resize(padded, 0.0);
+        lanes.li.resize(padded, 0.0);
+        lanes.flag.resize(padded, 0);
+    }
+    let kk = &mut lanes.kk[..padded];
+    let mut p = 0;
+    for &(x0, x1) in cols {
+        let d0 = x0 as i32 - x_ref as i32;
+        for (i, v) in kk[p..p + (x1 - x0) as usize].iter_mut().enumerate() {
+            *v = (d0 + i as i32) as f32;
+        }
+        p += (x1 - x0) as usize;
+    }
+    // Padding lanes: any offset will do (their results are not used).
+    kk[n..].fill(0.0);
+    let mut b = 0;
+    while b < padded {
+        let m = [32, 16, 8].into_iter().find(|&m| padded - b >= m).expect("padded to 8");
+        let r = b..b + m;
+        let (kk, t, li, fl) =
+            (&kk[r.clone()], &mut lanes.t_hit[r.clone()], &mut lanes.li[r.clone()], &mut lanes.flag[r]);
+        macro_rules! block {
+            ($n:literal) => {
+                params.block::<SHADE, $n>(
+                    kk.try_into().expect("block"),
+                    shade,
+                    t.try_into().expect("block"),
+                    li.try_into().expect("block"),
+                    fl.try_into().expect("block"),
+                )
+            };
+        }
+        match m {
+            32 => block!(32),
+            16 => block!(16),
+            _ => block!(8),
+        }
+        b += m;
+    }
+    // Back into the row, span by span; then the flagged rays, exactly.
+    let mut exact = 0;
+    let mut p = 0;
+    for &(x0, x1) in cols {
+        let len = (x1 - x0) as usize;
+        let (r, l) = (x0 as usize..x1 as usize, p..p + len);
+        let flag = &lanes.flag[l.clone()];
+        let (dc, lc) = (&mut depth[r.clone()], &mut log_i[r.clone()]);
+        let bc = base.map(|(d, li)| (&d[r.clone()], &li[r]));
+        write_run::<SHADE>(bc, dc, lc, &lanes.t_hit[l.clone()], &lanes.li[l]);
+        let flagged = flag.iter().sum::<u32>() as usize;
+        if flagged > 0 {
+            exact += flagged;
+            for (k, _) in flag.iter().enumerate().filter(|(_, f)| **f != 0) {
+                if let Some((t, li)) = rays.exact(x0 + k as u32, y, shade)
+                    && t < dc[k]
+                {
+                    dc[k] = t;
+                    if SHADE {
+                        lc[k] = li;
+                    }
+                }
+            }
+        }
+        p += len;
+    }
+    exact
 }
 
 /// Writes a run's hits that are in front of what is there (or of `base`), no flags.

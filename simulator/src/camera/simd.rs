@@ -1,0 +1,41 @@
+//! Which vector instructions the cameras' hot loops run with.
+//!
+//! The ray caster's hit loop ([`super::render::ring_span`]), the background's row loop
+//! ([`super::background`]) and the DVS's span and event passes ([`super::dvs`]) are plain
+//! Rust written so that LLVM vectorises them for whatever instruction set it compiles them
+//! for. The portable build targets baseline x86-64 (SSE2); these three loops are also
+//! compiled for AVX2 and for AVX-512 (with the `multiversion` crate) and the best version the
+//! CPU has is picked at run time, once. That gives a portable binary the speed of a
+//! `-C target-cpu=native` build where it matters (`cargo bench -p neuronav-sim --bench
+//! cameras`: 6.6× → 8.7× real time at 346×260, 0.20× → 0.42× at 1280×720).
+//!
+//! The versions compute the same bits: Rust never contracts `a·b + c` into a fused
+//! multiply-add unless asked to (nothing here asks) and never reassociates floating point,
+//! so every version performs the same IEEE operations on each pixel, only more lanes at a
+//! time. The output therefore does not depend on the machine; a test renders and emulates
+//! the same scene with the dispatched and the baseline code and compares every bit.
+
+#[cfg(test)]
+thread_local! {
+    static BASELINE: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// True if this thread must use the baseline (SSE2) versions: only ever in tests, to
+/// compare them with the dispatched ones.
+#[inline(always)]
+pub(crate) fn baseline_only() -> bool {
+    #[cfg(test)]
+    {
+        BASELINE.with(|b| b.get())
+    }
+    #[cfg(not(test))]
+    {
+        false
+    }
+}
+
+/// Makes this thread use the baseline versions (`true`) or the dispatched ones.
+#[cfg(test)]
+pub(crate) fn set_baseline_only(on: bool) {
+    BASELINE.with(|b| b.set(on));
+}
