@@ -125,41 +125,57 @@ impl DepthNoise {
     /// (resized): [`DEPTH_INVALID`] where the depth is not finite, the pixel drops out, or the
     /// noisy depth falls outside the range; otherwise the noisy depth rounded to mm (≥ 1).
     pub fn apply(&self, frame: u32, depth_m: &[f32], p: &NoiseParams, out: &mut Vec<u16>) {
-        let key = mix64(self.seed ^ mix64(frame as u64 ^ 0x6A09_E667_F3BC_C909));
-        let (k1, k2) = (key as u32, (key >> 32) as u32);
-        let drop_thr = (p.dropout_prob.clamp(0.0, 1.0) * (1u64 << DROP_BITS) as f64).round() as u32;
-        let drop_mask = (1u32 << DROP_BITS) - 1;
-        let (lo, hi, k) = (p.range_min_m as f32, p.range_max_m as f32, p.noise_k_per_m as f32);
-        out.clear();
-        out.resize(depth_m.len(), 0);
-        let table = &self.gauss[..GAUSS_N];
-        let mut hash = [0u32; CHUNK];
-        let mut n = [0f32; CHUNK];
-        for (c, (z_ch, o_ch)) in depth_m.chunks(CHUNK).zip(out.chunks_mut(CHUNK)).enumerate() {
-            let len = z_ch.len();
-            let first = (c * CHUNK) as u32;
-            // Pass 1 (vectorised): the pixels' hashes.
-            for (i, h) in hash[..len].iter_mut().enumerate() {
-                let idx = first.wrapping_add(i as u32);
-                *h = mix32(idx.wrapping_add(k1)) ^ k2;
-            }
-            // Pass 2 (scalar loads): the Gaussian values.
-            for (v, &h) in n[..len].iter_mut().zip(&hash[..len]) {
-                *v = table[(h >> (32 - GAUSS_BITS)) as usize];
-            }
-            // Pass 3 (vectorised): noise, dropout, range, rounding.
-            for i in 0..len {
-                let z = z_ch[i];
-                let noisy = z + k * z * z * n[i];
-                let dropped = (hash[i] & drop_mask) < drop_thr;
-                // `z < ∞` also rejects NaN; a non-finite z makes `noisy` non-finite too.
-                let ok = (z < f32::INFINITY) & !dropped & (noisy >= lo) & (noisy <= hi);
-                // Round to mm: for 0 ≤ v < 2²³, v + 2²³ has ulp 1, so its mantissa bits are v
-                // rounded to the nearest integer (an integer conversion that vectorises; only
-                // used where `ok`, i.e. v ≤ 65 000).
-                let mm = ((noisy * 1000.0 + 8_388_608.0).to_bits() & 0x7F_FFFF).max(1);
-                o_ch[i] = if ok { mm as u16 } else { DEPTH_INVALID };
-            }
+        if crate::camera::simd::baseline_only() {
+            apply_body(self, frame, depth_m, p, out);
+        } else {
+            apply_simd(self, frame, depth_m, p, out);
+        }
+    }
+}
+
+/// [`apply_body`] compiled for AVX-512 and AVX2 too, chosen at run time ([`crate::camera::simd`]).
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512dq+avx512vl", "x86_64+avx2"))]
+fn apply_simd(noise: &DepthNoise, frame: u32, depth_m: &[f32], p: &NoiseParams, out: &mut Vec<u16>) {
+    apply_body(noise, frame, depth_m, p, out);
+}
+
+/// The body of [`DepthNoise::apply`].
+#[inline(always)]
+fn apply_body(noise: &DepthNoise, frame: u32, depth_m: &[f32], p: &NoiseParams, out: &mut Vec<u16>) {
+    let key = mix64(noise.seed ^ mix64(frame as u64 ^ 0x6A09_E667_F3BC_C909));
+    let (k1, k2) = (key as u32, (key >> 32) as u32);
+    let drop_thr = (p.dropout_prob.clamp(0.0, 1.0) * (1u64 << DROP_BITS) as f64).round() as u32;
+    let drop_mask = (1u32 << DROP_BITS) - 1;
+    let (lo, hi, k) = (p.range_min_m as f32, p.range_max_m as f32, p.noise_k_per_m as f32);
+    out.clear();
+    out.resize(depth_m.len(), 0);
+    let table = &noise.gauss[..GAUSS_N];
+    let mut hash = [0u32; CHUNK];
+    let mut n = [0f32; CHUNK];
+    for (c, (z_ch, o_ch)) in depth_m.chunks(CHUNK).zip(out.chunks_mut(CHUNK)).enumerate() {
+        let len = z_ch.len();
+        let first = (c * CHUNK) as u32;
+        // Pass 1 (vectorised): the pixels' hashes.
+        for (i, h) in hash[..len].iter_mut().enumerate() {
+            let idx = first.wrapping_add(i as u32);
+            *h = mix32(idx.wrapping_add(k1)) ^ k2;
+        }
+        // Pass 2 (scalar loads): the Gaussian values.
+        for (v, &h) in n[..len].iter_mut().zip(&hash[..len]) {
+            *v = table[(h >> (32 - GAUSS_BITS)) as usize];
+        }
+        // Pass 3 (vectorised): noise, dropout, range, rounding.
+        for i in 0..len {
+            let z = z_ch[i];
+            let noisy = z + k * z * z * n[i];
+            let dropped = (hash[i] & drop_mask) < drop_thr;
+            // `z < ∞` also rejects NaN; a non-finite z makes `noisy` non-finite too.
+            let ok = (z < f32::INFINITY) & !dropped & (noisy >= lo) & (noisy <= hi);
+            // Round to mm: for 0 ≤ v < 2²³, v + 2²³ has ulp 1, so its mantissa bits are v
+            // rounded to the nearest integer (an integer conversion that vectorises; only
+            // used where `ok`, i.e. v ≤ 65 000).
+            let mm = ((noisy * 1000.0 + 8_388_608.0).to_bits() & 0x7F_FFFF).max(1);
+            o_ch[i] = if ok { mm as u16 } else { DEPTH_INVALID };
         }
     }
 }

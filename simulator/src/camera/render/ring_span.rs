@@ -594,6 +594,7 @@ fn cast_row_body<const SHADE: bool>(
 }
 
 /// Writes a run's hits that are in front of what is there (or of `base`), no flags.
+#[inline(always)]
 fn write_run<const SHADE: bool>(
     base: Option<(&[f32], &[f32])>,
     depth: &mut [f32],
