@@ -282,6 +282,12 @@ impl Renderer {
                 self.stats.exact_rays += row.cast(row_y, cols) as u64;
             }
         }
+        // Only the pixels a gate covers differ from the background: the candidates' misses at
+        // both ends of each span (the conservative margin of `gate_spans`) are trimmed off, so
+        // neither the DVS (which would find them unchanged) nor the next render's restoring
+        // copies visit them.
+        trim_to_hits(&self.cur_spans, &self.frame.depth_m, &self.bg.depth_m, &mut self.spare_spans);
+        std::mem::swap(&mut self.cur_spans, &mut self.spare_spans);
         if !full {
             union_into(&self.prev_spans, &self.cur_spans, &mut self.changed_spans);
         }
@@ -366,6 +372,20 @@ impl RowCast<'_> {
         } else {
             self.rays.cast_row::<true>(y, cols, base, depth, log_i, self.shade, self.lanes)
         }
+    }
+}
+
+/// Copies the normalised `spans` to `out` (cleared first), each trimmed to its first and last
+/// pixel whose `depth` is nearer than the background's `bg_depth` (a gate hit there); spans
+/// without a hit are dropped. The result is normalised.
+fn trim_to_hits(spans: &[Span], depth: &[f32], bg_depth: &[f32], out: &mut Vec<Span>) {
+    out.clear();
+    for s in spans {
+        let r = s.range();
+        let hit = |i: &usize| depth[*i] < bg_depth[*i];
+        let Some(first) = r.clone().find(hit) else { continue };
+        let last = r.rev().find(hit).expect("a first hit, so a last one");
+        out.push(Span::new(first as u32, last as u32 + 1));
     }
 }
 

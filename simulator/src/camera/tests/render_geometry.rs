@@ -236,16 +236,17 @@ fn candidate_spans_contain_every_pixel_the_exact_intersection_hits() {
                     p / cam.width
                 );
             }
-            // Each gate's candidates are ray-cast (and counted) separately; spans are their union.
+            // Each gate's candidates are ray-cast (and counted) separately; the changed spans
+            // are their union trimmed to the pixels a gate covers.
             let rays = r.stats().ring_rays / 2;
-            if gates.len() == 1 {
-                assert_eq!(rays as usize, pixel_count(spans), "{name}: ring_rays counts candidates");
-            } else {
-                assert!(rays as usize >= pixel_count(spans), "{name}: union of the gates' candidates");
-            }
+            let changed = pixel_count(spans);
+            assert!(rays as usize >= changed, "{name}: {changed} changed, {rays} candidates");
             if *name == "head-on at 2 m" {
                 let ratio = rays as f64 / hits.len() as f64;
                 assert!(ratio < 1.3, "{name}: {rays} candidates for {} hits", hits.len());
+                // Trimmed: a row's span ends are hits, so only its interior misses remain.
+                let trimmed = changed as f64 / hits.len() as f64;
+                assert!(trimmed < 1.02, "{name}: {changed} changed pixels for {} hits", hits.len());
             }
         }
     }
