@@ -115,8 +115,7 @@ impl Background {
         let sky_log = scene.lighting.sky_intensity.ln() as f32;
         let c32 = [c0.x as f32, c0.y as f32, c0.z as f32];
         let frame = RowFrame { o, c: [c0, c1, c2], c32, floor_h, sky_log, depth_only };
-        let min_depth =
-            if simd::baseline_only() { rows_body(self, &frame, out) } else { rows_simd(self, &frame, out) };
+        let min_depth = rows_simd(self, &frame, out);
         min_depth as f64
     }
 
@@ -209,10 +208,9 @@ struct RowFrame<'a> {
     depth_only: bool,
 }
 
-/// [`rows_body`] compiled for AVX-512 and AVX2 too, chosen at run time ([`simd`]).
-#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512dq+avx512vl", "x86_64+avx2"))]
-fn rows_simd(bg: &mut Background, fr: &RowFrame<'_>, out: &mut Frame) -> f32 {
-    rows_body(bg, fr, out)
+simd::dispatch! {
+    /// [`rows_body`], vectorised for this CPU ([`simd`]).
+    fn rows_simd(bg: &mut Background, fr: &RowFrame<'_>, out: &mut Frame) -> f32 => rows_body
 }
 
 /// The row loop of [`Background::render`]: geometry, then texture, row by row; returns the

@@ -39,3 +39,34 @@ pub(crate) fn baseline_only() -> bool {
 pub(crate) fn set_baseline_only(on: bool) {
     BASELINE.with(|b| b.set(on));
 }
+
+/// Defines `fn $name(args) -> ret` that runs the `#[inline(always)]` function `$body` on the
+/// same arguments, compiled for AVX-512, for AVX2 and for baseline x86-64, the best version
+/// for this CPU chosen at run time (tests can force the baseline, see [`baseline_only`]).
+/// Everything `$body` calls that should be vectorised must be `#[inline(always)]` too: a
+/// function that is not inlined is compiled once, for the baseline.
+macro_rules! dispatch {
+    (
+        $(#[$attr:meta])*
+        $vis:vis fn $name:ident $(<$(const $g:ident: $gt:ty),+>)?
+            ($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? => $body:ident
+    ) => {
+        $(#[$attr])*
+        $vis fn $name $(<$(const $g: $gt),+>)? ($($arg: $ty),*) $(-> $ret)? {
+            #[allow(clippy::too_many_arguments)]
+            #[multiversion::multiversion(targets(
+                "x86_64+avx512f+avx512bw+avx512dq+avx512vl",
+                "x86_64+avx2"
+            ))]
+            fn vectorised $(<$(const $g: $gt),+>)? ($($arg: $ty),*) $(-> $ret)? {
+                $body $(::<$($g),+>)? ($($arg),*)
+            }
+            if $crate::camera::simd::baseline_only() {
+                $body $(::<$($g),+>)? ($($arg),*)
+            } else {
+                vectorised $(::<$($g),+>)? ($($arg),*)
+            }
+        }
+    };
+}
+pub(crate) use dispatch;

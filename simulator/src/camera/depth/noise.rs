@@ -125,18 +125,13 @@ impl DepthNoise {
     /// (resized): [`DEPTH_INVALID`] where the depth is not finite, the pixel drops out, or the
     /// noisy depth falls outside the range; otherwise the noisy depth rounded to mm (≥ 1).
     pub fn apply(&self, frame: u32, depth_m: &[f32], p: &NoiseParams, out: &mut Vec<u16>) {
-        if crate::camera::simd::baseline_only() {
-            apply_body(self, frame, depth_m, p, out);
-        } else {
-            apply_simd(self, frame, depth_m, p, out);
-        }
+        apply_simd(self, frame, depth_m, p, out);
     }
 }
 
-/// [`apply_body`] compiled for AVX-512 and AVX2 too, chosen at run time ([`crate::camera::simd`]).
-#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512dq+avx512vl", "x86_64+avx2"))]
-fn apply_simd(noise: &DepthNoise, frame: u32, depth_m: &[f32], p: &NoiseParams, out: &mut Vec<u16>) {
-    apply_body(noise, frame, depth_m, p, out);
+crate::camera::simd::dispatch! {
+    /// [`apply_body`], vectorised for this CPU ([`crate::camera::simd`]).
+    fn apply_simd(noise: &DepthNoise, frame: u32, depth_m: &[f32], p: &NoiseParams, out: &mut Vec<u16>) => apply_body
 }
 
 /// The body of [`DepthNoise::apply`].

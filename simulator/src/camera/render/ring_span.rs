@@ -238,11 +238,7 @@ impl RingRays {
         shade: &GateShade,
         lanes: &mut RowLanes,
     ) -> usize {
-        if crate::camera::simd::baseline_only() {
-            cast_row_body::<SHADE>(self, y, cols, base, depth, log_i, shade, lanes)
-        } else {
-            cast_row_simd::<SHADE>(self, y, cols, base, depth, log_i, shade, lanes)
-        }
+        cast_row_simd::<SHADE>(self, y, cols, base, depth, log_i, shade, lanes)
     }
 
     /// Whether [`Self::cast_row`] casts columns `first..last` of row `y` around one reference
@@ -470,21 +466,19 @@ impl Lanes {
     }
 }
 
-/// [`cast_row_body`] compiled for AVX-512 and AVX2 too, chosen at run time
-/// ([`crate::camera::simd`]).
-#[allow(clippy::too_many_arguments)]
-#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512dq+avx512vl", "x86_64+avx2"))]
-fn cast_row_simd<const SHADE: bool>(
-    rays: &RingRays,
-    y: u32,
-    cols: &[(u32, u32)],
-    base: Option<(&[f32], &[f32])>,
-    depth: &mut [f32],
-    log_i: &mut [f32],
-    shade: &GateShade,
-    lanes: &mut RowLanes,
-) -> usize {
-    cast_row_body::<SHADE>(rays, y, cols, base, depth, log_i, shade, lanes)
+crate::camera::simd::dispatch! {
+    /// [`cast_row_body`], vectorised for this CPU ([`crate::camera::simd`]).
+    #[allow(clippy::too_many_arguments)]
+    fn cast_row_simd<const SHADE: bool>(
+        rays: &RingRays,
+        y: u32,
+        cols: &[(u32, u32)],
+        base: Option<(&[f32], &[f32])>,
+        depth: &mut [f32],
+        log_i: &mut [f32],
+        shade: &GateShade,
+        lanes: &mut RowLanes,
+    ) -> usize => cast_row_body
 }
 
 /// The body of [`RingRays::cast_row`].
