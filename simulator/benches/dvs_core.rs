@@ -2,7 +2,9 @@
 //!
 //! - `visit`: realistic preset, 1280×720, a 320×240 region whose log intensity changes
 //!   slightly at every 1 ms sample (low-passed, it rarely fires); the renderer's spans are
-//!   the region's rows. Figure: time per visited pixel.
+//!   the region's rows. Figure: time per visited pixel. The `35-px spans` row visits two
+//!   35-pixel spans per region row instead, at positions that move from row to row (the two
+//!   edges of a ring, as in the `cameras` bench at 346×260): the per-span costs.
 //! - `events`: a vertical dark→bright edge of ln contrast 2 sweeping across the 1280×720
 //!   array at 1 px per 1 ms sample, spans of 4 px per row around it; every sample is also
 //!   drained into 1 ms batches. Clean preset (10 events per crossed pixel) and realistic
@@ -55,9 +57,22 @@ struct Visit {
 }
 
 impl Visit {
-    fn new(cfg: DvsConfig) -> Self {
+    /// `short`: instead of whole region rows, two 35-pixel spans per row at a position that
+    /// moves from row to row (like the two edges of a ring), as in the `cameras` bench.
+    fn new(cfg: DvsConfig, short: bool) -> Self {
         let base = background();
-        let spans: Vec<Span> = (RY.0..RY.1).map(|y| Span::new(y * W + RX.0, y * W + RX.1)).collect();
+        let spans: Vec<Span> = (RY.0..RY.1)
+            .flat_map(|y| {
+                let row = y * W;
+                if short {
+                    let a = RX.0 + (y * 37) % 100;
+                    let b = RX.1 - 35 - (y * 53) % 100;
+                    vec![Span::new(row + a, row + a + 35), Span::new(row + b, row + b + 35)]
+                } else {
+                    vec![Span::new(row + RX.0, row + RX.1)]
+                }
+            })
+            .collect();
         let frames: Vec<Frame> = (0..VARIANTS)
             .map(|k| {
                 let mut log_i = base.clone();
@@ -165,20 +180,25 @@ fn figures() {
     // `DVS_CORE_ONLY="visit realistic"` (say) runs only the rows whose name contains it.
     let only = std::env::var("DVS_CORE_ONLY").unwrap_or_default();
     let constant = DvsConfig { lowpass_intensity_dependent: false, ..DvsConfig::realistic() };
-    for (name, cfg) in
-        [("lp-const", constant), ("realistic", DvsConfig::realistic()), ("clean", DvsConfig::clean())]
-    {
+    for (name, cfg, short) in [
+        ("lp-const", constant, false),
+        ("realistic", DvsConfig::realistic(), false),
+        ("clean", DvsConfig::clean(), false),
+        ("realistic, 35-px spans", DvsConfig::realistic(), true),
+    ] {
         if !format!("visit {name}").contains(only.as_str()) {
             continue;
         }
-        let mut v = Visit::new(cfg);
+        let mut v = Visit::new(cfg, short);
         // Best of 3: the machine is shared.
-        let (ns, px, ev) = (0..3).map(|_| v.time(500)).min_by(|a, b| a.0.total_cmp(&b.0)).expect("runs");
+        // Enough samples that the scheduler's CPU-time granularity (a few ms here) is < 1 %.
+        const SAMPLES: u32 = 4000;
+        let (ns, px, ev) = (0..3).map(|_| v.time(SAMPLES)).min_by(|a, b| a.0.total_cmp(&b.0)).expect("runs");
         println!(
             "\nvisit  {name:<9} 1280x720, {} px/sample: {:.2} ns per pixel visit ({:.1} µs per sample, {} events)",
-            px / 500,
+            px / SAMPLES as u64,
             ns / px as f64,
-            ns / 500.0 / 1e3,
+            ns / SAMPLES as f64 / 1e3,
             ev
         );
     }
@@ -244,7 +264,7 @@ fn bench(c: &mut Criterion) {
     if std::env::args().any(|a| a == "--bench") {
         figures();
     }
-    let mut v = Visit::new(DvsConfig::realistic());
+    let mut v = Visit::new(DvsConfig::realistic(), false);
     c.bench_function("dvs visit 76.8k px (realistic, 1280x720)", |b| b.iter(|| v.step()));
     let mut e = Edge::new(DvsConfig::clean());
     c.bench_function("dvs edge sample + batch (clean, 1280x720)", |b| b.iter(|| e.step()));

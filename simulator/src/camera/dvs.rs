@@ -31,15 +31,17 @@
 //! is harmless: each span of the work list is lengthened to whole chunks of 8 pixels, one
 //! AVX2 vector (the scalar tail costs more than the extra lanes; 16 visited ~12 % more pixels
 //! at 346×260 for no gain). Both lists are normalised [`Span`]s. Per span, a branch-free
-//! vectorised pass (`kernel`) updates the state 16 pixels at a time (then 8, then 1 at the
-//! array's end) and returns a lane mask of the crossing pixels. A crossing chunk's last-event
+//! vectorised pass (`kernel`) updates the state 32 pixels at a time (then 16, 8, and 1 at the
+//! array's end) and returns lane masks of the crossing pixels and of the pixels that need a
+//! visit at the next sample. A crossing chunk's last-event
 //! times (a short sequential read, in cache for the event pass) then hold back the crossings
 //! that fall in the dead time until the interval's end — counted as refractory-suppressed,
 //! still active — which leaves the scalar event pass (several events per interval,
 //! interpolated µs times, refractory) only the pixels that may fire; it runs every 64 queued
 //! pixels while their state is in cache. A span's active chunks become active spans, split
 //! where more than 32 quiescent pixels separate them and trimmed to their first and last
-//! active pixel.
+//! pixel that needs a visit (read off the chunks' lane masks, not by testing the state again
+//! pixel by pixel).
 //!
 //! State is a structure of arrays (`l_ref`, `l_mem`, `c_on`, `c_off` as f32, contiguous, so
 //! a span is a few sequential streams); the last event time (i64 µs) is touched only when a
@@ -75,12 +77,28 @@
 //! | batcher, per emitted event      | ~20 ns                   | ~7 ns                   |
 //! | DVS + batcher, per sim. second  | ~99 ms                   | ~70 ms                  |
 //!
-//! (RTF_cpu 4.8× → 7.4× with the rest of the tree moving too.) A visit is bound by the
-//! per-span overhead and the cache lines of six arrays for ~35-pixel spans rather than by
-//! arithmetic; the event pass by a fired pixel's chain of two divisions and three
-//! conversions plus mispredicted loop exits (a two-phase version that first computed every
-//! first crossing branch-free was slower and was dropped); the batcher scans each event
-//! twice at 346×260 (about two batches are pending when one completes).
+//! (RTF_cpu 4.8× → 7.4× with the rest of the tree moving too.)
+//!
+//! Round 3 (AVX-512 machine, dispatched build; two builds of the same tree, before and after,
+//! run alternately on a loaded 2-core VM, so ±10 %): active runs are trimmed from the
+//! kernel's lane masks instead of re-testing the state pixel by pixel (+10 % RTF at
+//! 346×260), and chunks are 32 lanes instead of 16 (+5–10 %). `dvs_core`, best of 2 runs,
+//! before → after: realistic visit 1.43 → 1.27 ns, constant low-pass 1.08 → 0.79 ns, clean
+//! 1.03 → 0.61 ns, realistic visit in 35-pixel spans (two per row, as in the `cameras`
+//! bench; new row) 2.92 → 2.47 ns, event on the clean edge 12.2 → 12.2 ns, on the realistic
+//! edge 33.4 → 28.3 ns. `cameras`, RTF_cpu: davis346 hover median 8.6× → 10.1× (best 9.7× →
+//! 11.0×), hd1280 hover median 0.27× → 0.32× (best 0.34× → 0.43×). Tried and dropped for
+//! no measurable gain: no second crossing test in the event pass, loading a chunk before
+//! storing (no run-time alias checks), a branch-free first event per pixel, a branch-free
+//! queue push, reading the state of the span two ahead (a software prefetch needs `unsafe`),
+//! 16 or 256 queued pixels per event pass, 64-lane chunks. Not tried: interleaving the four
+//! f32 state arrays per chunk (reading ahead did not help, so the cache lines are not what
+//! a visit waits for). A visit in short spans is still ~2× one in long spans: the kernel's
+//! latency per call and the firing branch, not memory; the event pass is the fired pixel's
+//! chain of two divisions and three conversions plus mispredicted loop exits (a two-phase
+//! version that first computed every first crossing branch-free was slower and was dropped);
+//! the batcher scans each event twice at 346×260 (about two batches are pending when one
+//! completes).
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -93,7 +111,7 @@ use super::span::{self, Span};
 mod gain;
 mod kernel;
 
-use kernel::{Chunk, LANES, LP_CONST, LP_INTENSITY, LP_OFF, Lowpass, TAIL_LANES, crosses};
+use kernel::{Chunk, Flags, LANES, LP_CONST, LP_INTENSITY, LP_OFF, Lowpass, TAIL_LANES, crosses};
 
 /// Parameters of the pixel model.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -377,11 +395,7 @@ impl DvsEmulator {
         self.active.clear();
         let ready_before_us = t_us as i64 - iv.refractory_us;
         let log_i = &frame.log_i;
-        if super::simd::baseline_only() {
-            visit_work_body(self, &work, mode, lp, ready_before_us, log_i, &iv, out);
-        } else {
-            visit_work_simd(self, &work, mode, lp, ready_before_us, log_i, &iv, out);
-        }
+        visit_work_simd(self, &work, mode, lp, ready_before_us, log_i, &iv, out);
         self.stats.pixels_processed += span::pixel_count(&work) as u64;
         self.work = work;
         self.noise(t0, dt_us, frame, out);
@@ -403,43 +417,30 @@ impl DvsEmulator {
             start: s.start,
         };
         let len = st.input.len();
-        // The run of active chunks being collected (span-relative), flushed to the active list
-        // when a gap of more than `ACTIVE_GAP` quiescent pixels follows it.
-        let mut run: Option<(usize, usize)> = None;
+        let mut run = ActiveRun::default();
         let active = &mut self.active;
-        let mut flag = |st: &SpanState<'_>, base: usize, n: usize, is_active: bool| {
-            if !is_active {
-                return;
-            }
-            match &mut run {
-                Some((_, hi)) if base - *hi <= ACTIVE_GAP => *hi = base + n,
-                _ => {
-                    if let Some(r) = run {
-                        flush_active(st, r, active);
-                    }
-                    run = Some((base, base + n));
-                }
-            }
-        };
         let mut base = 0;
         while base + LANES <= len {
-            let a = chunk::<MODE, LANES>(&mut st, base, lp, &mut self.fired);
-            flag(&st, base, LANES, a);
+            let f = chunk::<MODE, LANES>(&mut st, base, lp, &mut self.fired);
+            run.add(base, LANES, f, st.start, active);
             base += LANES;
         }
+        if base + LANES / 2 <= len {
+            let f = chunk::<MODE, { LANES / 2 }>(&mut st, base, lp, &mut self.fired);
+            run.add(base, LANES / 2, f, st.start, active);
+            base += LANES / 2;
+        }
         while base + TAIL_LANES <= len {
-            let a = chunk::<MODE, TAIL_LANES>(&mut st, base, lp, &mut self.fired);
-            flag(&st, base, TAIL_LANES, a);
+            let f = chunk::<MODE, TAIL_LANES>(&mut st, base, lp, &mut self.fired);
+            run.add(base, TAIL_LANES, f, st.start, active);
             base += TAIL_LANES;
         }
         while base < len {
-            let a = chunk::<MODE, 1>(&mut st, base, lp, &mut self.fired);
-            flag(&st, base, 1, a);
+            let f = chunk::<MODE, 1>(&mut st, base, lp, &mut self.fired);
+            run.add(base, 1, f, st.start, active);
             base += 1;
         }
-        if let Some(r) = run {
-            flush_active(&st, r, active);
-        }
+        run.flush(st.start, active);
         self.stats.refractory_suppressed += st.held;
     }
 
@@ -499,20 +500,19 @@ impl DvsEmulator {
     }
 }
 
-/// [`visit_work_body`] compiled for AVX-512 and AVX2 too, chosen at run time ([`super::simd`]).
-#[allow(clippy::too_many_arguments)]
-#[multiversion::multiversion(targets("x86_64+avx512f+avx512bw+avx512dq+avx512vl", "x86_64+avx2"))]
-fn visit_work_simd(
-    dvs: &mut DvsEmulator,
-    work: &[Span],
-    mode: u8,
-    lp: Lowpass,
-    ready_before_us: i64,
-    log_i: &[f32],
-    iv: &Interval,
-    out: &mut Vec<RawEvent>,
-) {
-    visit_work_body(dvs, work, mode, lp, ready_before_us, log_i, iv, out);
+super::simd::dispatch! {
+    /// [`visit_work_body`], vectorised for this CPU ([`super::simd`]).
+    #[allow(clippy::too_many_arguments)]
+    fn visit_work_simd(
+        dvs: &mut DvsEmulator,
+        work: &[Span],
+        mode: u8,
+        lp: Lowpass,
+        ready_before_us: i64,
+        log_i: &[f32],
+        iv: &Interval,
+        out: &mut Vec<RawEvent>,
+    ) => visit_work_body
 }
 
 /// The span and event passes of one sample over the work list.
@@ -541,15 +541,15 @@ fn visit_work_body(
     dvs.fire(iv, out);
 }
 
-/// Updates the `N` pixels of the span from `base` and queues the chunk for the event pass if
-/// one crosses; returns true if one of them must be visited at the next sample.
+/// Updates the `N` pixels of the span from `base` and queues the chunk's crossing pixels for
+/// the event pass; returns the chunk's flags (`unsettled` also set if a pixel crosses).
 #[inline(always)]
 fn chunk<const MODE: u8, const N: usize>(
     st: &mut SpanState<'_>,
     base: usize,
     lp: Lowpass,
     fired: &mut Fired,
-) -> bool {
+) -> Flags {
     let c = base..base + N;
     let ch = Chunk::<N> {
         input: st.input[c.clone()].try_into().expect("chunk"),
@@ -559,9 +559,10 @@ fn chunk<const MODE: u8, const N: usize>(
         c_off: st.c_off[c].try_into().expect("chunk"),
     };
     let mut old = [0.0f32; N];
-    let (mut fire, active) = kernel::update::<MODE, N>(lp, ch, &mut old);
+    let flags = kernel::update::<MODE, N>(lp, ch, &mut old);
+    let mut fire = flags.fire;
     if fire == 0 {
-        return active;
+        return flags;
     }
     // Crossings in the dead time until the interval's end are held back here, where the
     // chunk's last-event times are a short sequential read, rather than in the event pass.
@@ -579,7 +580,7 @@ fn chunk<const MODE: u8, const N: usize>(
         fire &= fire - 1;
         fired.push(((st.start as usize + base + j) as u32, old[j]));
     }
-    true
+    Flags { unsettled: true, ..flags }
 }
 
 /// Copies the normalised `spans` to `out` with each span lengthened to a whole number of
@@ -605,24 +606,48 @@ const PAD_LANES: usize = TAIL_LANES;
 /// span (visiting a few quiescent pixels is cheaper than another span).
 const ACTIVE_GAP: usize = 32;
 
-/// Appends the run `lo..hi` of the span's chunks, trimmed to its first and last pixel that
-/// needs a visit, to the active list.
-fn flush_active(st: &SpanState<'_>, (mut lo, mut hi): (usize, usize), active: &mut Vec<Span>) {
-    while lo < hi && !needs_visit(st, lo) {
-        lo += 1;
-    }
-    while hi > lo && !needs_visit(st, hi - 1) {
-        hi -= 1;
-    }
-    span::push_merged(active, Span::new(st.start + lo as u32, st.start + hi as u32));
+/// The run of active chunks of a span being collected (span-relative pixels), appended to
+/// the active list when a gap of more than [`ACTIVE_GAP`] quiescent pixels follows it,
+/// trimmed to its first and last pixel that needs a visit (from the chunks' lane masks).
+#[derive(Debug, Default)]
+struct ActiveRun {
+    /// End of the run's last active chunk; `None`: no run yet.
+    hi: Option<usize>,
+    /// First and last + 1 pixel of the run that needs a visit (`first == usize::MAX`: none).
+    first: usize,
+    last: usize,
 }
 
-/// True if pixel `i` of the span must be visited at the next sample even if its input stays:
-/// its low-pass has not settled (settled pixels equal their input exactly) or it still
-/// reaches a threshold (a crossing held back by the refractory period).
-#[inline]
-fn needs_visit(st: &SpanState<'_>, i: usize) -> bool {
-    st.l_mem[i] != st.input[i] || crosses(st.l_mem[i] - st.l_ref[i], st.c_on[i], st.c_off[i])
+impl ActiveRun {
+    /// Adds the `n`-pixel chunk at `base` with flags `f` (chunks come in pixel order).
+    #[inline(always)]
+    fn add(&mut self, base: usize, n: usize, f: Flags, start: u32, active: &mut Vec<Span>) {
+        if !f.unsettled {
+            return;
+        }
+        match self.hi {
+            Some(hi) if base - hi <= ACTIVE_GAP => {}
+            _ => {
+                self.flush(start, active);
+                self.first = usize::MAX;
+            }
+        }
+        self.hi = Some(base + n);
+        if f.needs_visit != 0 {
+            if self.first == usize::MAX {
+                self.first = base + f.needs_visit.trailing_zeros() as usize;
+            }
+            self.last = base + (u32::BITS - f.needs_visit.leading_zeros()) as usize;
+        }
+    }
+
+    /// Appends the run (if any pixel of it needs a visit) to `active`.
+    #[inline(always)]
+    fn flush(&self, start: u32, active: &mut Vec<Span>) {
+        if self.hi.is_some() && self.first != usize::MAX {
+            span::push_merged(active, Span::new(start + self.first as u32, start + self.last as u32));
+        }
+    }
 }
 
 /// The state of one pixel that the event pass reads and moves.

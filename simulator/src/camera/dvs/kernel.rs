@@ -1,18 +1,23 @@
 //! The DVS's per-chunk pixel update: the vectorisable first pass over a span.
 //!
-//! A chunk is [`LANES`] consecutive pixels. For each, the (optionally low-passed) new log
-//! intensity is computed and stored, and two flags are reduced over the chunk: does any pixel
-//! cross one of its thresholds (a lane mask: [`super`] runs its scalar event pass on those) and
-//! is any pixel still settling (then it stays on the active list). The loop is straight-line
-//! f32 arithmetic over fixed-size arrays with masks instead of branches, so LLVM turns it
-//! into AVX2 code (the build's target level; SSE2 also works); the low-pass variant is a const parameter, so each is its own loop.
+//! A chunk is up to [`LANES`] consecutive pixels. For each, the (optionally low-passed) new
+//! log intensity is computed and stored, and the chunk's [`Flags`] are reduced: which pixels
+//! cross one of their thresholds (a lane mask: [`super`] runs its scalar event pass on those),
+//! which must be visited at the next sample (a lane mask: the active list is trimmed with it)
+//! and whether any pixel is still settling (then the chunk stays on the active list). The loop
+//! is straight-line f32 arithmetic over fixed-size arrays with masks instead of branches, so
+//! LLVM vectorises it for each instruction set it is compiled for ([`super::super::simd`]);
+//! the low-pass variant is a const parameter, so each is its own loop.
 
 use super::gain::lowpass_gain;
 
-/// Pixels per chunk: two AVX2 vectors, short enough that a firing chunk's scalar pass stays
-/// cheap, long enough that the per-chunk branch is amortised. A span's last `len % 16`
-/// pixels go through the same kernel in chunks of [`TAIL_LANES`] and then of one.
-pub(super) const LANES: usize = 16;
+/// Pixels per chunk: two AVX-512 vectors, four AVX2 ones. A call of the kernel is bound by
+/// the latency of the low-pass gain's chain and by its fixed cost (constants, mask
+/// reductions, the firing branch), so wider calls are cheaper per pixel: 32 lanes gave
+/// +5–10 % real time in the `cameras` bench over 16 (8 was 20 % slower, 64 no better). A
+/// span's last `len % 32` pixels go through the same kernel in one chunk of 16, then chunks
+/// of [`TAIL_LANES`] and of one.
+pub(super) const LANES: usize = 32;
 /// Pixels per chunk of a span's tail: one AVX2 vector (the unit spans are padded to).
 pub(super) const TAIL_LANES: usize = 8;
 
@@ -54,16 +59,29 @@ pub(super) struct Chunk<'a, const N: usize> {
     pub c_off: &'a [f32; N],
 }
 
-/// Updates `l_mem` from `input`, saves the previous values in `old`; returns
-/// `(bit j set if pixel j crosses a threshold, any pixel is still settling)`.
+/// What [`update`] found in a chunk (bit `j` of a mask is pixel `j`).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Flags {
+    /// Pixels that cross a threshold.
+    pub fire: u32,
+    /// Pixels that must be visited at the next sample even if their input stays: not equal
+    /// to their input (not settled) or crossing.
+    pub needs_visit: u32,
+    /// Some pixel's low-pass has not settled.
+    pub unsettled: bool,
+}
+
+/// Updates `l_mem` from `input`, saves the previous values in `old`; returns the chunk's
+/// [`Flags`].
 #[inline(always)]
 pub(super) fn update<const MODE: u8, const N: usize>(
     lp: Lowpass,
     ch: Chunk<'_, N>,
     old: &mut [f32; N],
-) -> (u32, bool) {
+) -> Flags {
     const { assert!(N <= 32, "one bit per lane") };
     let mut fire = 0u32;
+    let mut needs_visit = 0u32;
     let mut unsettled = 0u32;
     // The gains first, in a loop of their own: a long dependency chain per pixel, with
     // nothing else in the loop the lanes of several vectors overlap.
@@ -88,7 +106,9 @@ pub(super) fn update<const MODE: u8, const N: usize>(
             if near { input } else { x }
         };
         ch.l_mem[j] = x;
-        fire |= (crosses(x - ch.l_ref[j], ch.c_on[j], ch.c_off[j]) as u32) << j;
+        let cross = crosses(x - ch.l_ref[j], ch.c_on[j], ch.c_off[j]);
+        fire |= (cross as u32) << j;
+        needs_visit |= ((cross | (x != input)) as u32) << j;
     }
-    (fire, unsettled != 0)
+    Flags { fire, needs_visit, unsettled: unsettled != 0 }
 }
