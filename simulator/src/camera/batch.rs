@@ -8,16 +8,26 @@
 //! so that subscribers see time advance. The event vectors are recycled: once warmed up the
 //! batcher does not allocate.
 //!
-//! Cost: one pass over the pending events per drain, however many batches it completes
-//! (each counted in its µs slot of the completed range and either converted into a scratch
-//! buffer or moved down the pending list, branch-free), one over the due events alone (the
-//! scatter of the stable counting sort, straight into the first batch's vector), one over the
-//! counters; later batches of the same drain (after a gap in the samples) are copied out of
-//! the first one's tail. An event that stays pending is looked at once per drain it survives
-//! (with the default sampling, once). Figures: `cargo bench -p neuronav-sim --bench
-//! dvs_core` ("batch" row, 2 ms samples of ~2900 events, 1 ms batches: ~8 ns per event
-//! including the pushes, from ~19 ns per event for the previous batch-by-batch drain in the
-//! `cameras` bench, now ~7 ns there).
+//! Cost: a drain sorts all pending events at once, however many batches it completes: one
+//! pass counts them per µs slot of the completed range (one more slot for the events not yet
+//! due), one over the counters turns counts into first indices, one scatters every pending
+//! event, converted, into a scratch buffer (the not-due ones land in its tail, in their
+//! order); then the first batch is copied out of the scratch, later ones (several complete
+//! at once when the samples are further apart than a batch) with their offsets made
+//! batch-relative, and the tail goes back to the pending list. No pass writes more than once
+//! per event and none branches on the data (the events come in pixel order, so "due or not"
+//! is a coin flip a branch would mispredict). An event that stays pending is looked at once
+//! per drain it survives (with the default sampling, once).
+//!
+//! Figures (`cargo bench -p neuronav-sim --bench dvs_core`, "batch" row: 2 ms samples of
+//! ~2900 events, 1 ms batches, the pushes included): 4.1 ns per event (4.1–4.8 on the shared
+//! 2-core VM), from 7.3–7.6 ns for the previous drain (one pass that wrote every event twice,
+//! converted for a due list and back down the pending list, then a scatter of the converted
+//! events and a conversion of every batch after the first) and ~19 ns for the batch-by-batch
+//! drain before that. In the `cameras` bench (davis346 hover, `perf`) the batcher is ~6 % of
+//! the profile, from 7.7–10 %; RTF_cpu best of 3 went from 9.6× to 10.0×. What is left is the
+//! counting sort itself: per event one counter increment in each of the counting and scatter
+//! passes, and the copies.
 
 use neuronav_protocol::events::{Event, EventBatchHeader, Polarity};
 
@@ -25,6 +35,14 @@ use super::dvs::RawEvent;
 
 /// Batches of `(header, events)` as handed to the publishers.
 pub type EventBatches = Vec<(EventBatchHeader, Vec<Event>)>;
+
+/// Most µs slots one sort covers; a longer drain (a long gap in the samples) is cut into
+/// sorts of whole batches, which gives the same batches.
+const MAX_SLOTS: u64 = 1 << 22;
+
+/// Largest µs offset from a drain's start an event's `t_offset_us` holds exactly (larger ones
+/// saturate).
+const MAX_OFFSET_US: u64 = u32::MAX as u64;
 
 /// The batcher's state.
 #[derive(Debug, Clone)]
@@ -35,10 +53,13 @@ pub struct EventBatcher {
     next_start_us: u64,
     seq: u32,
     pending: Vec<RawEvent>,
-    counts: Vec<u32>,
+    /// Per µs slot of the drained range, plus one for the events not yet due: the count,
+    /// then the first index in `sorted`, then (after the scatter) the end index.
+    slot_ends: Vec<u32>,
+    /// The pending events of a drain, converted (offsets from the drain's start) and sorted
+    /// (scratch; only grows, so that the scatter needs no initialising pass).
+    sorted: Vec<Event>,
     pool: Vec<Vec<Event>>,
-    /// The due events of a drain, converted, in pending order (scratch).
-    due: Vec<Event>,
 }
 
 impl EventBatcher {
@@ -52,9 +73,9 @@ impl EventBatcher {
             next_start_us: t0_us / span_us as u64 * span_us as u64,
             seq: 0,
             pending: Vec::new(),
-            counts: Vec::new(),
+            slot_ends: Vec::new(),
+            sorted: Vec::new(),
             pool: Vec::new(),
-            due: Vec::new(),
         }
     }
 
@@ -78,109 +99,110 @@ impl EventBatcher {
 
     /// Appends to `out` every batch that ends at or before `t_now_us`.
     pub fn drain_complete(&mut self, t_now_us: u64, out: &mut EventBatches) {
-        let span = self.span_us as u64;
-        if self.next_start_us + span > t_now_us {
-            return;
+        let span_us = self.span_us as u64;
+        let max_batches = (MAX_SLOTS / span_us).max(1);
+        while self.next_start_us + span_us <= t_now_us {
+            let n_batches = ((t_now_us - self.next_start_us) / span_us).min(max_batches);
+            self.drain_batches(n_batches as usize, out);
         }
-        let n_batches = ((t_now_us - self.next_start_us) / span) as usize;
-        let start = self.next_start_us;
-        let slots = n_batches * self.span_us as usize;
-        let mut all = self.pool.pop().unwrap_or_default();
-        all.clear();
-        let sorted = !self.pending.is_empty();
-        if sorted {
-            self.sort_into(start, slots, &mut all);
-        }
-        // Index in `all` of batch `b`'s first event: after the scatter `counts[s]` is the end
-        // of slot `s`'s events.
-        let counts = &self.counts;
-        let first_of = |b: usize| {
-            if !sorted || b == 0 {
-                0
-            } else if b == n_batches {
-                all.len()
-            } else {
-                counts[b * span as usize - 1] as usize
-            }
+    }
+
+    /// Appends the next `n_batches` batches to `out`.
+    fn drain_batches(&mut self, n_batches: usize, out: &mut EventBatches) {
+        let span_us = self.span_us as usize;
+        let start_us = self.next_start_us;
+        let n_slots = n_batches * span_us;
+        let n_due = if self.pending.is_empty() { 0 } else { self.sort(start_us, n_slots) };
+        // Batch `b`'s events are `sorted[first_of(b)..first_of(b + 1)]`.
+        let slot_ends = &self.slot_ends;
+        let first_of = |b: usize| match b {
+            0 => 0,
+            _ if b == n_batches || n_due == 0 => n_due,
+            _ => slot_ends[b * span_us - 1] as usize,
         };
-        let first_out = out.len();
         for b in 0..n_batches {
+            let base_us = (b * span_us) as u32;
+            let mut events = self.pool.pop().unwrap_or_default();
+            events.clear();
+            let sorted = &self.sorted[first_of(b)..first_of(b + 1)];
+            if b == 0 {
+                events.extend_from_slice(sorted);
+            } else {
+                // Offsets made batch-relative.
+                events.extend(sorted.iter().map(|e| Event { t_offset_us: e.t_offset_us - base_us, ..*e }));
+            }
             let header = EventBatchHeader {
                 width: self.width,
                 height: self.height,
                 seq: self.seq.wrapping_add(b as u32),
-                t_start_us: start + b as u64 * span,
+                t_start_us: start_us + base_us as u64,
                 span_us: self.span_us,
             };
-            let mut events = Vec::new();
-            if b > 0 {
-                // Later batches (several complete only after a gap in the samples): copied
-                // out of `all`'s tail with their offsets made batch-relative.
-                events = self.pool.pop().unwrap_or_default();
-                events.clear();
-                let base = b as u32 * self.span_us;
-                let shifted = all[first_of(b)..first_of(b + 1)]
-                    .iter()
-                    .map(|e| Event { t_offset_us: e.t_offset_us - base, ..*e });
-                events.extend(shifted);
-            }
             out.push((header, events));
         }
-        let first_len = first_of(1);
-        all.truncate(first_len);
-        out[first_out].1 = all;
         self.seq = self.seq.wrapping_add(n_batches as u32);
-        self.next_start_us = start + slots as u64;
+        self.next_start_us = start_us + n_slots as u64;
     }
 
-    /// Moves the pending events before `start + slots` µs into `events` (empty), converted
-    /// and sorted by time (stable counting sort on the µs offset from `start`, which is
-    /// what their `t_offset_us` holds); the later ones stay pending, in their order.
-    ///
-    /// One pass over the pending events counts each in its slot (slot `slots` = not due)
-    /// and writes it both to the `due` buffer (converted) and back down the pending list,
-    /// advancing only the one it belongs to: branch-free, since the pending events come in
-    /// pixel order and "due or not" is a coin flip a branch would mispredict. A second pass
-    /// over the due events alone scatters them.
-    fn sort_into(&mut self, start: u64, slots: usize, events: &mut Vec<Event>) {
-        let filler = Event { x: 0, y: 0, t_offset_us: 0, polarity: Polarity::Off };
-        self.counts.clear();
-        self.counts.resize(slots + 1, 0);
-        let len = self.pending.len();
-        self.due.clear();
-        self.due.resize(len, filler);
-        let (mut n_due, mut n_keep) = (0usize, 0usize);
-        // Local slices: the loop then keeps their bases and lengths in registers.
-        let (counts, due, pending) = (&mut self.counts[..], &mut self.due[..], &mut self.pending[..]);
-        for i in 0..len {
-            let e = pending[i];
-            // Events before `start` cannot occur; they would go first.
-            let off = (e.t_us.saturating_sub(start)).min(slots as u64) as usize;
-            counts[off] += 1;
-            due[n_due] = Event {
-                x: e.x,
-                y: e.y,
-                t_offset_us: off as u32,
-                polarity: if e.on { Polarity::On } else { Polarity::Off },
-            };
-            n_due += (off < slots) as usize;
-            pending[n_keep] = e;
-            n_keep += (off == slots) as usize;
+    /// Sorts the pending events (stable counting sort on the µs offset from `start_us`) into
+    /// `sorted`; returns how many are due (before `start_us + n_slots`), which come first.
+    /// The others stay pending, in their order. Afterwards `slot_ends[s]` is the end in
+    /// `sorted` of slot `s`'s events.
+    fn sort(&mut self, start_us: u64, n_slots: usize) -> usize {
+        self.slot_ends.clear();
+        self.slot_ends.resize(n_slots + 1, 0);
+        // Local slices: the loops then keep their bases and lengths in registers.
+        let (slots, pending) = (&mut self.slot_ends[..=n_slots], &self.pending[..]);
+        // Events before `start_us` cannot occur; they would go first. `slot` = not due.
+        let slot = |off_us: u64| off_us.min(n_slots as u64) as usize;
+        let mut max_off_us = 0u64;
+        for e in pending {
+            let off_us = e.t_us.saturating_sub(start_us);
+            max_off_us |= off_us;
+            slots[slot(off_us)] += 1;
         }
-        self.pending.truncate(n_keep);
-        // Exclusive prefix sums: first index of each µs.
+        let n_keep = slots[n_slots] as usize;
+        // Exclusive prefix sums: first index of each slot.
         let mut acc = 0u32;
-        for c in &mut self.counts[..slots] {
+        for c in slots.iter_mut() {
             let here = *c;
             *c = acc;
             acc += here;
         }
-        events.resize(n_due, filler);
-        for e in &self.due[..n_due] {
-            let k = &mut self.counts[e.t_offset_us as usize];
-            events[*k as usize] = *e;
+        let len = pending.len();
+        if self.sorted.len() < len {
+            self.sorted.resize(len, Event { x: 0, y: 0, t_offset_us: 0, polarity: Polarity::Off });
+        }
+        let sorted = &mut self.sorted[..];
+        for e in pending {
+            let off_us = e.t_us.saturating_sub(start_us);
+            let k = &mut slots[slot(off_us)];
+            sorted[*k as usize] = Event {
+                x: e.x,
+                y: e.y,
+                t_offset_us: off_us.min(MAX_OFFSET_US) as u32,
+                polarity: if e.on { Polarity::On } else { Polarity::Off },
+            };
             *k += 1;
         }
+        let n_due = len - n_keep;
+        if n_keep == 0 {
+            self.pending.clear();
+        } else if max_off_us <= MAX_OFFSET_US {
+            // The tail's offsets are exact: convert it back.
+            self.pending.clear();
+            self.pending.extend(self.sorted[n_due..len].iter().map(|e| RawEvent {
+                t_us: start_us + e.t_offset_us as u64,
+                x: e.x,
+                y: e.y,
+                on: e.polarity == Polarity::On,
+            }));
+        } else {
+            // Some event is 2^32 µs or more ahead (its offset saturated).
+            let end_us = start_us + n_slots as u64;
+            self.pending.retain(|e| e.t_us >= end_us);
+        }
+        n_due
     }
 }
 
@@ -285,5 +307,141 @@ mod tests {
         assert!(got.len() > 1000);
         assert_eq!(got, all[..got.len()]);
         assert!(all[got.len()..].iter().all(|e| e.t_us >= b.next_start_us()));
+    }
+    /// The events of `out`, in batch order, with absolute times.
+    fn absolute(out: &EventBatches) -> Vec<RawEvent> {
+        out.iter()
+            .flat_map(|(h, ev)| {
+                ev.iter().map(|e| RawEvent {
+                    t_us: h.t_start_us + e.t_offset_us as u64,
+                    x: e.x,
+                    y: e.y,
+                    on: e.polarity == Polarity::On,
+                })
+            })
+            .collect()
+    }
+
+    #[test]
+    fn events_far_ahead_stay_pending_exactly() {
+        // 2^32 µs ahead does not fit an offset: the pending list is compacted instead.
+        let mut b = EventBatcher::new(8, 8, 1000, 0);
+        let far = RawEvent { t_us: (1 << 32) + 12_345, x: 7, y: 3, on: true };
+        let near = |t_us, x| RawEvent { t_us, x, y: 0, on: false };
+        b.pending_mut().extend([near(2500, 1), far, near(100, 2), near(3200, 3), near(2500, 4)]);
+        let mut out = Vec::new();
+        b.drain_complete(3000, &mut out);
+        assert_eq!(out.len(), 3);
+        let xs: Vec<u16> = absolute(&out).iter().map(|e| e.x).collect();
+        assert_eq!(xs, vec![2, 1, 4]);
+        assert_eq!(*b.pending_mut(), vec![far, near(3200, 3)], "in their order, times exact");
+    }
+
+    #[test]
+    fn a_long_gap_is_drained_in_pieces_with_the_same_batches() {
+        // 10 batches of 1 s in one drain: more slots than one sort covers.
+        let span_us = 1_000_000u32;
+        let mut b = EventBatcher::new(8, 8, span_us, 0);
+        let raw: Vec<RawEvent> = (0..3000u64)
+            .map(|k| RawEvent {
+                t_us: k * 2_654_435_761 % 10_500_000,
+                x: (k % 8) as u16,
+                y: 0,
+                on: k % 2 == 0,
+            })
+            .collect();
+        b.pending_mut().extend(&raw);
+        let mut out = Vec::new();
+        b.drain_complete(10_000_000, &mut out);
+        assert_eq!(out.len(), 10);
+        for (k, (h, _)) in out.iter().enumerate() {
+            assert_eq!((h.seq, h.t_start_us), (k as u32, k as u64 * span_us as u64));
+        }
+        let mut want = raw.clone();
+        want.sort_by_key(|e| e.t_us);
+        let got = absolute(&out);
+        assert_eq!(got, want[..got.len()]);
+        let rest: Vec<RawEvent> = raw.iter().copied().filter(|e| e.t_us >= 10_000_000).collect();
+        assert_eq!(*b.pending_mut(), rest);
+    }
+
+    #[test]
+    fn a_warmed_up_batcher_reuses_its_buffers() {
+        // A steady stream (a sample of 2900 events every 2 ms, 1 ms batches): after a few
+        // drains no buffer grows or moves, so the drains do not allocate.
+        let mut b = EventBatcher::new(346, 260, 1000, 0);
+        let mut out = Vec::new();
+        let mut buffers = Vec::new();
+        for k in 0..60u64 {
+            let t0 = k * 2000 + 700;
+            b.pending_mut().extend((0..2900u64).map(|j| RawEvent {
+                t_us: t0 + 1 + j * 2_654_435_761 % 2000,
+                x: (j % 346) as u16,
+                y: (j / 346) as u16,
+                on: j % 3 == 0,
+            }));
+            b.drain_complete(t0 + 2000, &mut out);
+            let mut pool: Vec<_> = out.iter().map(|o| (o.1.as_ptr(), o.1.capacity())).collect();
+            b.recycle(&mut out);
+            pool.extend(b.pool.iter().map(|v| (v.as_ptr(), v.capacity())));
+            pool.sort();
+            let now = (b.pending.as_ptr(), b.slot_ends.as_ptr(), b.sorted.as_ptr(), out.as_ptr(), pool);
+            if k == 10 {
+                buffers.push(now);
+            } else if k > 10 {
+                assert!(buffers[0] == now, "drain {k} reallocated");
+            }
+        }
+    }
+
+    proptest::proptest! {
+        /// Random spans, sample intervals (drains completing none, one or many batches) and
+        /// event times (anywhere from the next batch's start to past the drain): the batches
+        /// are the stable sort of the stream by time, cut at the batch ends; the events not
+        /// yet due stay pending in their order.
+        #[test]
+        fn drains_equal_a_stable_sort_by_time(
+            span_us in 1u32..3000,
+            t0_us in 0u64..20_000,
+            samples in proptest::collection::vec((1u64..6000, 0usize..80, proptest::prelude::any::<u64>()), 1..40),
+        ) {
+            let mut b = EventBatcher::new(64, 48, span_us, t0_us);
+            let (mut out, mut got, mut all) = (Vec::new(), Vec::new(), Vec::new());
+            let (mut t_now_us, mut seq) = (t0_us, 0u32);
+            let mut t_start_us = b.next_start_us();
+            for (dt_us, n, mut rng) in samples {
+                t_now_us += dt_us;
+                for _ in 0..n {
+                    rng = rng.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+                    let r = rng >> 20;
+                    let lo = b.next_start_us();
+                    let e = RawEvent {
+                        t_us: lo + r % (t_now_us + 2 * dt_us - lo),
+                        x: (r % 64) as u16,
+                        y: (r / 64 % 48) as u16,
+                        on: r & 1 == 0,
+                    };
+                    all.push(e);
+                    b.pending_mut().push(e);
+                }
+                b.drain_complete(t_now_us, &mut out);
+                for (h, ev) in &out {
+                    proptest::prop_assert_eq!((h.seq, h.t_start_us, h.span_us), (seq, t_start_us, span_us));
+                    proptest::prop_assert_eq!((h.width, h.height), (64, 48));
+                    proptest::prop_assert!(ev.iter().all(|e| e.t_offset_us < span_us));
+                    seq += 1;
+                    t_start_us += span_us as u64;
+                }
+                got.extend(absolute(&out));
+                b.recycle(&mut out);
+            }
+            proptest::prop_assert!(b.next_start_us() + span_us as u64 > t_now_us);
+            proptest::prop_assert_eq!(b.next_start_us(), t_start_us);
+            let mut want = all.clone();
+            want.sort_by_key(|e| e.t_us); // stable: ties in emission order
+            proptest::prop_assert_eq!(&got[..], &want[..got.len()]);
+            let rest: Vec<RawEvent> = all.iter().copied().filter(|e| e.t_us >= t_start_us).collect();
+            proptest::prop_assert_eq!(&b.pending_mut()[..], &rest[..]);
+        }
     }
 }
