@@ -251,17 +251,7 @@ mod tests {
         assert_eq!(out.len(), 3);
         let mut want = raw.clone();
         want.sort_by_key(|e| e.t_us); // stable: ties in arrival order
-        let got: Vec<RawEvent> = out
-            .iter()
-            .flat_map(|(h, ev)| {
-                ev.iter().map(|e| RawEvent {
-                    t_us: h.t_start_us + e.t_offset_us as u64,
-                    x: e.x,
-                    y: e.y,
-                    on: e.polarity == Polarity::On,
-                })
-            })
-            .collect();
+        let got = absolute(&out);
         assert_eq!(got, want[..got.len()], "first three batches");
         assert!(got.iter().all(|e| e.t_us < 3000) && want[got.len()].t_us >= 3000);
         assert_eq!(b.pending_mut().len(), raw.len() - got.len(), "the rest stays pending");

@@ -369,33 +369,10 @@ fn refractory_pixels_match_a_plain_per_pixel_model_exactly() {
 fn suite_event_stream_is_bit_identical_to_the_recorded_one() {
     use std::hash::{Hash, Hasher};
 
-    use nalgebra::Vector3;
-
-    use crate::camera::suite::{SensorOutputs, SensorSuite};
-    use crate::camera::tests::hovering;
-    use crate::world::{GateConfig, World, WorldConfig};
-
-    let mut w = World::new(&WorldConfig {
-        gates: vec![GateConfig { speed_m_s: 4.0, ..GateConfig::at_depth(2.0) }],
-        room: Some(Default::default()),
-        walls: vec![],
-        texture_seed: 4,
-    })
-    .unwrap();
     let cfg = crate::camera::config::SensorsConfig::default();
-    let mut suite = SensorSuite::new(&cfg, 3).unwrap();
-    let mut out = SensorOutputs::default();
     let mut hasher = std::hash::DefaultHasher::new();
     let mut events = 0usize;
-    for k in 0..=300u32 {
-        let t = k as f64 * 1e-3;
-        w.advance_to(t);
-        let x = if k < 250 { 0.0 } else { (t - 0.25) * 0.5 };
-        let mut st = hovering(Vector3::new(x, 0.0, -1.5));
-        if k >= 250 {
-            st.vel_ned = Vector3::new(0.5, 0.0, 0.0);
-        }
-        suite.step(t, &st, &w, &mut out);
+    let stats = super::room_flight(&cfg, 3, 300, 250, |out| {
         for (h, ev) in out.event_batches.iter() {
             (h.seq, h.t_start_us, h.span_us).hash(&mut hasher);
             for e in ev {
@@ -404,8 +381,8 @@ fn suite_event_stream_is_bit_identical_to_the_recorded_one() {
             }
             events += ev.len();
         }
-    }
-    let s = suite.stats().dvs;
+    });
+    let s = stats.dvs;
     // Not the pixels visited: they depend on the renderer's changed spans and the work-list
     // padding, not only on what the DVS computes.
     let got = (hasher.finish(), events, s.signal_events, s.noise_events, s.refractory_suppressed);

@@ -178,33 +178,15 @@ fn depth_camera_reads_a_wall_within_the_noise_model_and_decodes() {
 fn vector_versions_give_the_same_bits_as_the_baseline() {
     let run_with = |baseline: bool| {
         crate::camera::simd::set_baseline_only(baseline);
-        let mut w = World::new(&WorldConfig {
-            gates: vec![GateConfig { speed_m_s: 4.0, ..GateConfig::at_depth(2.0) }],
-            room: Some(Default::default()),
-            walls: vec![],
-            texture_seed: 4,
-        })
-        .unwrap();
         let mut cfg = SensorsConfig::default();
         cfg.depth.rate_hz = 200.0;
-        let mut suite = SensorSuite::new(&cfg, 3).unwrap();
-        let mut out = SensorOutputs::default();
         let (mut events, mut depth) = (Vec::new(), Vec::new());
-        for k in 0..=120u32 {
-            let t = k as f64 * 1e-3;
-            w.advance_to(t);
-            // Still for 60 ms (incremental renders), then drifting forward at 0.5 m/s.
-            let x = if k < 60 { 0.0 } else { (t - 0.06) * 0.5 };
-            let mut st = hovering(Vector3::new(x, 0.0, -1.5));
-            if k >= 60 {
-                st.vel_ned = Vector3::new(0.5, 0.0, 0.0);
-            }
-            suite.step(t, &st, &w, &mut out);
+        let stats = super::room_flight(&cfg, 3, 120, 60, |out| {
             events.extend(out.event_batches.iter().flat_map(|b| b.1.iter().copied()));
             depth.extend(out.depth.as_ref().map(|d| d.1.clone()));
-        }
+        });
         crate::camera::simd::set_baseline_only(false);
-        (events, depth, suite.stats())
+        (events, depth, stats)
     };
     let (ev_base, depth_base, st_base) = run_with(true);
     let (ev, depth, st) = run_with(false);
