@@ -96,9 +96,16 @@
 //! a visit waits for). A visit in short spans is still ~2× one in long spans: the kernel's
 //! latency per call and the firing branch, not memory; the event pass is the fired pixel's
 //! chain of two divisions and three conversions plus mispredicted loop exits (a two-phase
-//! version that first computed every first crossing branch-free was slower and was dropped);
-//! the batcher scans each event twice at 346×260 (about two batches are pending when one
-//! completes).
+//! version that first computed every first crossing branch-free was slower and was dropped).
+//! The batcher's figures are in [`super::batch`].
+//!
+//! What is left at 1280×720 is mostly the *wake*: pixels a gate has just left, whose input is
+//! constant but whose low-pass has not settled (to within `kernel::SETTLED`, 2e-3): about 40 % of
+//! the visits (~52 k of ~127 k per render; ~6 k of ~13 k at 346×260). Their state follows a
+//! closed form, `x(t) = L + (x₀ − L)·e^{−(t−t₀)/τ(L)}`, and one that cannot reach a threshold
+//! before it settles could be parked and caught up when its input next changes instead of
+//! being visited at every sample; that would make span processing equal to whole-array
+//! processing only up to rounding, not bit for bit as now, and is not done.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

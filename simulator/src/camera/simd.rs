@@ -5,9 +5,9 @@
 //! Rust written so that LLVM vectorises them for whatever instruction set it compiles them
 //! for. The portable build targets baseline x86-64 (SSE2); these three loops are also
 //! compiled for AVX2 and for AVX-512 (with the `multiversion` crate) and the best version the
-//! CPU has is picked at run time, once. That gives a portable binary the speed of a
-//! `-C target-cpu=native` build where it matters (`cargo bench -p neuronav-sim --bench
-//! cameras`: 6.6× → 8.7× real time at 346×260, 0.20× → 0.42× at 1280×720).
+//! CPU has is picked at run time, once. That gives a portable binary most of the speed of a
+//! `-C target-cpu=native` build (`cargo bench -p neuronav-sim --bench cameras`, the dispatch
+//! alone on an AVX-512 machine: about +20 % at 346×260 and 1.5× at 1280×720).
 //!
 //! The versions compute the same bits: Rust never contracts `a·b + c` into a fused
 //! multiply-add unless asked to (nothing here asks) and never reassociates floating point,
