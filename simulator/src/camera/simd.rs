@@ -1,9 +1,10 @@
 //! Which vector instructions the cameras' hot loops run with.
 //!
 //! The ray caster's hit loop ([`super::render::ring_span`]), the background's row loop
-//! ([`super::background`]) and the DVS's span and event passes ([`super::dvs`]) are plain
-//! Rust written so that LLVM vectorises them for whatever instruction set it compiles them
-//! for. The portable build targets baseline x86-64 (SSE2); these three loops are also
+//! ([`super::background`]), the DVS's span and event passes ([`super::dvs`]) and the depth
+//! noise ([`super::depth`]) are plain Rust written so that LLVM vectorises them for whatever
+//! instruction set it compiles them for. The portable build targets baseline x86-64 (SSE2);
+//! these four loops are also
 //! compiled for AVX2 and for AVX-512 (with the `multiversion` crate) and the best version the
 //! CPU has is picked at run time, once. That gives a portable binary most of the speed of a
 //! `-C target-cpu=native` build (`cargo bench -p neuronav-sim --bench cameras`, the dispatch
