@@ -64,8 +64,7 @@ fn pose(cam: &CameraModel) -> (Vector3<f64>, UnitQuaternion<f64>) {
 }
 
 fn frame(cam: &CameraModel) -> Frame {
-    let n = cam.pixel_count();
-    Frame { width: cam.width, height: cam.height, log_i: vec![0.0; n], depth_m: vec![f32::INFINITY; n] }
+    Frame::from_log(cam.width, cam.height, vec![0.0; cam.pixel_count()])
 }
 
 /// CPU time this thread has run, s (Linux scheduler statistics; wall-clock time elsewhere):

@@ -10,8 +10,10 @@
 //! `CAMERAS_BENCH_FILTER` (e.g. `davis346 hover`) to run only matching rows; set
 //! `CAMERAS_BENCH_BATCH_END=1` to also render at every 1 ms batch end
 //! (`render.sample_at_batch_end = true`) instead of only as often as the image motion needs,
-//! and `CAMERAS_BENCH_PX_STEP` to change `render.max_px_per_step` (default 1 px of image
-//! motion per render sample; larger values render less often and blur the event timing).
+//! `CAMERAS_BENCH_PX_STEP` to change `render.max_px_per_step` (default 1 px of background
+//! motion per render sample; larger values render less often and blur the event timing), and
+//! `CAMERAS_BENCH_GATE_PX_STEP` to change `render.max_gate_px_per_step` (default 4 px of gate
+//! motion per sample, the silhouette timed within it; 1 renders as the previous version did).
 
 #![allow(clippy::print_stdout)]
 
@@ -83,6 +85,9 @@ fn run(preset: &'static str, forward_m_s: f64, seconds: f64, scenario: &Scenario
     cfg.dvs.render.sample_at_batch_end = std::env::var_os("CAMERAS_BENCH_BATCH_END").is_some();
     if let Some(px) = std::env::var("CAMERAS_BENCH_PX_STEP").ok().and_then(|v| v.parse().ok()) {
         cfg.dvs.render.max_px_per_step = px;
+    }
+    if let Some(px) = std::env::var("CAMERAS_BENCH_GATE_PX_STEP").ok().and_then(|v| v.parse().ok()) {
+        cfg.dvs.render.max_gate_px_per_step = px;
     }
     let mut sim = airborne(scenario);
     let mut suite = SensorSuite::new(&cfg, 1).expect("suite");

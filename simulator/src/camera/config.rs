@@ -5,7 +5,7 @@
 //! camera = { preset = "hd1280", mount_rpy_deg = [0.0, 10.0, 0.0] }   # 10° nose-up mount
 //! model = { preset = "realistic", shot_noise_rate_hz = 0.1 }           # preset + overrides
 //! batch_span_us = 1000
-//! render = { max_px_per_step = 1.0 }
+//! render = { max_px_per_step = 1.0, max_gate_px_per_step = 4.0 }
 //! [sensors.depth]
 //! rate_hz = 30.0
 //! camera = { preset = "depth320" }
@@ -159,7 +159,8 @@ pub struct DvsCameraConfig {
     pub model: DvsSpec,
     /// Simulated time per event batch, µs (default 1000).
     pub batch_span_us: u32,
-    /// Render scheduling (defaults: 200 Hz–10 kHz, ≤ 1 px of motion per sample).
+    /// Render scheduling (defaults: 200 Hz–10 kHz, ≤ 1 px of background and ≤ 4 px of gate
+    /// motion per sample, the gates' silhouettes timed within it, and ≤ 0.1 of a tube's width).
     pub render: RenderRateConfig,
 }
 

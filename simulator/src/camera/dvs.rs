@@ -3,11 +3,19 @@
 //! Each pixel keeps a reference log intensity `L_ref`. Between two render samples the
 //! (optionally low-passed) log intensity is taken to move linearly from `L0` to `L1`; every
 //! time it crosses `L_ref ± C` an event is emitted at the interpolated time (µs) and `L_ref`
-//! moves by `±C`, so one interval can hold several events of a pixel. On top of that, each
+//! moves by `±C`, so one interval can hold several events of a pixel. Where a gate's
+//! silhouette swept the pixel, the change happens within the part of the interval the
+//! renderer gives it ([`super::render::Frame::ramp_start`]): the interpolation runs over
+//! that part (to its end without a low-pass; to the interval's end with one, the low-pass
+//! following the new input from the ramp's start). On top of that, each
 //! configurable (defaults from v2e, `v2ecore/v2e_args.py`, see [`DvsConfig::realistic`]):
 //! - threshold mismatch: `C_on`, `C_off` drawn once per pixel from N(C, σ_C), clipped ≥ 0.01;
-//! - refractory period: a crossing within `refractory_us` of the pixel's last event is not
-//!   emitted and `L_ref` stays put (as in v2e), so the change is reported when it ends;
+//! - refractory period: a crossing within `refractory_us` of the pixel's last event waits,
+//!   with `L_ref` put (as in v2e), and is emitted when the dead time ends: at that moment if
+//!   it ends within the sample interval, otherwise in the next sample. So how many events a
+//!   pixel gives does not depend on how often it is sampled (`cameras` bench: 1.3 % fewer at
+//!   1280×720 with 4× fewer samples; 6.7 % fewer before, when a held crossing came out only
+//!   at the next sample, at most one per sample);
 //! - photoreceptor low-pass: first order, cutoff `lowpass_cutoff_hz`, optionally slowed in
 //!   dim light like v2e (`f_eff = f_c·clamp(I, 0.05, 1)` with `I` the linear intensity);
 //! - shot noise (ON and OFF with equal probability) and leak events (ON): Poisson processes
@@ -265,6 +273,9 @@ struct Interval {
     inv_width: f64,
     /// `dt_us` as f64 (for the interpolation).
     dt_f64: f64,
+    /// No low-pass: a pixel's input and state reach their new value at its ramp's end (with
+    /// a low-pass, the state does so at the interval's end).
+    lp_off: bool,
 }
 
 /// Counters of one event pass (kept in registers, added to [`DvsStats`] at its end).
@@ -277,6 +288,7 @@ struct EventCounts {
 /// The state arrays of one span (all the same length), borrowed apart from the rest.
 struct SpanState<'a> {
     input: &'a [f32],
+    ramp_start: &'a [f32],
     l_mem: &'a mut [f32],
     l_ref: &'a [f32],
     c_on: &'a [f32],
@@ -385,6 +397,7 @@ impl DvsEmulator {
             width: self.width,
             inv_width: 1.0 / self.width as f64,
             dt_f64: dt_us as f64,
+            lp_off: mode == LP_OFF,
         };
         let n = self.l_ref.len() as u32;
         let mut work = std::mem::take(&mut self.work);
@@ -401,8 +414,7 @@ impl DvsEmulator {
         }
         self.active.clear();
         let ready_before_us = t_us as i64 - iv.refractory_us;
-        let log_i = &frame.log_i;
-        visit_work_simd(self, &work, mode, lp, ready_before_us, log_i, &iv, out);
+        visit_work_simd(self, &work, mode, lp, ready_before_us, frame, &iv, out);
         self.stats.pixels_processed += span::pixel_count(&work) as u64;
         self.work = work;
         self.noise(t0, dt_us, frame, out);
@@ -410,10 +422,11 @@ impl DvsEmulator {
 
     /// Processes the pixels of `s`: state update, events, and `s`'s share of the active list.
     #[inline(always)]
-    fn span<const MODE: u8>(&mut self, s: Span, lp: Lowpass, ready_before_us: i64, log_i: &[f32]) {
+    fn span<const MODE: u8>(&mut self, s: Span, lp: Lowpass, ready_before_us: i64, frame: &Frame) {
         let r = s.range();
         let mut st = SpanState {
-            input: &log_i[r.clone()],
+            input: &frame.log_i[r.clone()],
+            ramp_start: &frame.ramp_start[r.clone()],
             l_mem: &mut self.l_mem[r.clone()],
             l_ref: &self.l_ref[r.clone()],
             c_on: &self.c_on[r.clone()],
@@ -455,10 +468,11 @@ impl DvsEmulator {
     /// Their state was read by the span pass a moment ago (their last-event times included,
     /// see [`chunk`]), so it is in cache.
     #[inline(always)]
-    fn fire(&mut self, iv: &Interval, out: &mut Vec<RawEvent>) {
+    fn fire(&mut self, iv: &Interval, frame: &Frame, out: &mut Vec<RawEvent>) {
         let mut counts = EventCounts::default();
         for &(i, x0) in &self.fired {
             let i = i as usize;
+            let ramp = (frame.ramp_start[i], if iv.lp_off { frame.ramp_end[i] } else { 1.0 });
             let px = Pixel {
                 l_mem: self.l_mem[i],
                 l_ref: &mut self.l_ref[i],
@@ -466,7 +480,7 @@ impl DvsEmulator {
                 c_off: self.c_off[i],
                 last_ev_us: &mut self.last_ev_us[i],
             };
-            events(px, i as u32, x0, iv, &mut counts, out);
+            events(px, i as u32, x0, ramp, iv, &mut counts, out);
         }
         self.stats.signal_events += counts.signal;
         self.stats.refractory_suppressed += counts.suppressed;
@@ -516,7 +530,7 @@ super::simd::dispatch! {
         mode: u8,
         lp: Lowpass,
         ready_before_us: i64,
-        log_i: &[f32],
+        frame: &Frame,
         iv: &Interval,
         out: &mut Vec<RawEvent>,
     ) => visit_work_body
@@ -531,21 +545,21 @@ fn visit_work_body(
     mode: u8,
     lp: Lowpass,
     ready_before_us: i64,
-    log_i: &[f32],
+    frame: &Frame,
     iv: &Interval,
     out: &mut Vec<RawEvent>,
 ) {
     for &s in work {
         match mode {
-            LP_OFF => dvs.span::<LP_OFF>(s, lp, ready_before_us, log_i),
-            LP_CONST => dvs.span::<LP_CONST>(s, lp, ready_before_us, log_i),
-            _ => dvs.span::<LP_INTENSITY>(s, lp, ready_before_us, log_i),
+            LP_OFF => dvs.span::<LP_OFF>(s, lp, ready_before_us, frame),
+            LP_CONST => dvs.span::<LP_CONST>(s, lp, ready_before_us, frame),
+            _ => dvs.span::<LP_INTENSITY>(s, lp, ready_before_us, frame),
         }
         if dvs.fired.len() >= FIRE_BATCH {
-            dvs.fire(iv, out);
+            dvs.fire(iv, frame, out);
         }
     }
-    dvs.fire(iv, out);
+    dvs.fire(iv, frame, out);
 }
 
 /// Updates the `N` pixels of the span from `base` and queues the chunk's crossing pixels for
@@ -560,6 +574,7 @@ fn chunk<const MODE: u8, const N: usize>(
     let c = base..base + N;
     let ch = Chunk::<N> {
         input: st.input[c.clone()].try_into().expect("chunk"),
+        ramp_start: st.ramp_start[c.clone()].try_into().expect("chunk"),
         l_mem: (&mut st.l_mem[c.clone()]).try_into().expect("chunk"),
         l_ref: st.l_ref[c.clone()].try_into().expect("chunk"),
         c_on: st.c_on[c.clone()].try_into().expect("chunk"),
@@ -668,9 +683,18 @@ struct Pixel<'a> {
 }
 
 /// The event pass of pixel `g` (row-major; `x0` = its previous `l_mem`): emits the crossings
-/// of eq. (1) at interpolated times.
+/// of eq. (1) at times interpolated between fractions `ramp = (start, end)` of the interval,
+/// where its state moved from `x0` to its new value.
 #[inline(always)]
-fn events(px: Pixel<'_>, g: u32, x0: f32, iv: &Interval, counts: &mut EventCounts, out: &mut Vec<RawEvent>) {
+fn events(
+    px: Pixel<'_>,
+    g: u32,
+    x0: f32,
+    ramp: (f32, f32),
+    iv: &Interval,
+    counts: &mut EventCounts,
+    out: &mut Vec<RawEvent>,
+) {
     let x1 = px.l_mem;
     let diff = x1 - *px.l_ref;
     if !crosses(diff, px.c_on, px.c_off) {
@@ -691,15 +715,25 @@ fn events(px: Pixel<'_>, g: u32, x0: f32, iv: &Interval, counts: &mut EventCount
     let mut l_ref = *px.l_ref;
     let mut last_us = *px.last_ev_us;
     let moved = span.abs() > 1e-12;
+    let (ramp_start, ramp_len) = (ramp.0, ramp.1 - ramp.0);
     for _ in 0..n {
         let level = l_ref + step;
         let frac = if moved { ((level - x0) / span).clamp(0.0, 1.0) } else { 1.0 };
+        // The whole interval (0, 1) leaves `frac` exactly as it is.
+        let frac = ramp_start + frac * ramp_len;
         // frac·dt ≥ 0, so adding ½ and truncating rounds to the nearest µs (through i64,
         // the same value for these non-negative times and a single instruction on x86-64).
-        let t = iv.t0_us + (frac as f64 * iv.dt_f64 + 0.5) as i64 as u64;
+        let mut t = iv.t0_us + (frac as f64 * iv.dt_f64 + 0.5) as i64 as u64;
         if (t as i64) - last_us < iv.refractory_us {
-            counts.suppressed += 1;
-            break;
+            // In the dead time: the crossing is reported when it ends, if that is within
+            // the interval (the state moves one way in an interval, so it is still past the
+            // level then); otherwise it waits for the next sample.
+            let ready_us = last_us + iv.refractory_us;
+            if ready_us > (iv.t0_us + iv.dt_us) as i64 {
+                counts.suppressed += 1;
+                break;
+            }
+            t = ready_us as u64;
         }
         last_us = t as i64;
         l_ref = level;

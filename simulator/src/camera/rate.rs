@@ -1,14 +1,23 @@
 //! How often to render: the fastest image motion in view, from the camera's and the gates'
 //! velocities (ESIM-style adaptive sampling).
 //!
-//! Between two render samples the DVS interpolates log intensity linearly, so an edge that
-//! jumps several pixels between samples fires all of them at the same interpolated times, a
-//! visible staircase in the event stream. Rendering so that nothing moves more than
-//! `max_px_per_step` (default 1 px) between samples keeps the stream gap-free. The speed is
-//! estimated from a coarse grid of background pixels (with their rendered depth) under the
-//! camera's own motion, and from points on each gate's ring under the relative motion.
-//! For the benchmark's gate at 2 m crossing at 4 m/s the ring moves fx·4/2 px/s: 486 px/s on
-//! the DAVIS346 preset (fx 243), 900 on VGA (fx 450), 1800 on HD (fx 900).
+//! Between two render samples the DVS interpolates log intensity linearly, so a texture edge
+//! that jumps several pixels between samples fires all of them at the same interpolated
+//! times, a visible staircase in the event stream. Rendering so that the background moves no
+//! more than `max_px_per_step` (default 1 px) between samples keeps the stream gap-free. A
+//! gate's silhouette is timed within the interval instead ([`super::render::edge_timing`]:
+//! each pixel it sweeps gets the time the silhouette crossed it), so gates may move up to
+//! `max_gate_px_per_step` (default 4 px). The shading across the tube in between is
+//! interpolated linearly over the interval, which is only as good as the tube is wide: a
+//! gate also moves at most `max_tube_fraction_per_step` (default 0.1) of its tube's apparent
+//! width per sample. With both, the per-pixel mean event time of a clean DVS at 1280×720
+//! (the gate at 2 m, 4 px per sample) is within 62 µs (median) / 338 µs (p90) of a stream
+//! sampled every 0.28 px, against 51 / 235 µs at the previous 1 px per sample and 250 /
+//! 1081 µs at 4 px without the timing (`camera::tests::edge_timing`). The background speed is estimated from a coarse grid of background pixels
+//! (with their rendered depth) under the camera's own motion, the gates' from points on each
+//! ring under the relative motion. For the benchmark's gate at 2 m crossing at 4 m/s the
+//! ring moves fx·4/2 px/s: 486 px/s on the DAVIS346 preset (fx 243), 900 on VGA (fx 450),
+//! 1800 on HD (fx 900); its tube (0.1 m) is 12, 22 and 45 px wide.
 
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -26,8 +35,14 @@ pub struct RenderRateConfig {
     pub min_rate_hz: f64,
     /// Highest render rate, Hz (default 10000).
     pub max_rate_hz: f64,
-    /// Largest image motion allowed between samples, px (default 1.0).
+    /// Largest motion of the background's image between samples, px (default 1.0).
     pub max_px_per_step: f64,
+    /// Largest motion of a gate's image between samples, px (default 4.0): its silhouette is
+    /// timed within a sample.
+    pub max_gate_px_per_step: f64,
+    /// Largest motion of a gate's image between samples as a fraction of its tube's apparent
+    /// width (default 0.1): the shading across the tube is interpolated linearly in between.
+    pub max_tube_fraction_per_step: f64,
     /// Camera motion below which the cached background is reused, px (default 0.02).
     pub bg_tolerance_px: f64,
     /// Also sample at every event-batch end, so each batch is released by the physics step
@@ -45,6 +60,8 @@ impl Default for RenderRateConfig {
             min_rate_hz: 200.0,
             max_rate_hz: 10_000.0,
             max_px_per_step: 1.0,
+            max_gate_px_per_step: 4.0,
+            max_tube_fraction_per_step: 0.1,
             bg_tolerance_px: 0.02,
             sample_at_batch_end: false,
         }
@@ -63,18 +80,38 @@ impl RenderRateConfig {
         if !(self.max_px_per_step.is_finite() && self.max_px_per_step > 0.0) {
             return Err(format!("max_px_per_step must be > 0, got {}", self.max_px_per_step));
         }
+        if !(self.max_gate_px_per_step.is_finite() && self.max_gate_px_per_step > 0.0) {
+            return Err(format!("max_gate_px_per_step must be > 0, got {}", self.max_gate_px_per_step));
+        }
+        let f = self.max_tube_fraction_per_step;
+        if !(f.is_finite() && f > 0.0 && f <= 1.0) {
+            return Err(format!("max_tube_fraction_per_step must be in (0, 1], got {f}"));
+        }
         if !(self.bg_tolerance_px.is_finite() && self.bg_tolerance_px >= 0.0) {
             return Err(format!("bg_tolerance_px must be ≥ 0, got {}", self.bg_tolerance_px));
         }
         Ok(())
     }
 
-    /// Render interval for a peak image speed, µs (≥ 1).
-    pub fn interval_us(&self, speed_px_s: f64) -> u64 {
-        let dt = (self.max_px_per_step / speed_px_s.max(1e-9))
+    /// Render interval for the image motion `m`, µs (≥ 1).
+    pub fn interval_us(&self, m: &ImageMotion) -> u64 {
+        let gate_step_px = self.max_gate_px_per_step.min(m.gate_tube_px * self.max_tube_fraction_per_step);
+        let dt = (self.max_px_per_step / m.background_px_s.max(1e-9))
+            .min(gate_step_px / m.gate_px_s.max(1e-9))
             .clamp(1.0 / self.max_rate_hz, 1.0 / self.min_rate_hz);
         ((dt * 1e6).floor() as u64).max(1)
     }
+}
+
+/// The fastest image motion in view.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImageMotion {
+    /// Of the background under the camera's motion, px/s.
+    pub background_px_s: f64,
+    /// Of the gates' rings under the relative motion, px/s.
+    pub gate_px_s: f64,
+    /// The narrowest apparent tube width of the gates in view, px (`INFINITY` without).
+    pub gate_tube_px: f64,
 }
 
 /// Motion of the camera: pose, linear velocity (NED) and angular velocity (optical frame).
@@ -98,8 +135,8 @@ fn image_speed(model: &CameraModel, p: &Vector3<f64>, p_dot: &Vector3<f64>) -> f
     du.hypot(dv)
 }
 
-/// Peak image speed over the background grid and the gates, px/s.
-pub fn peak_image_speed_px_s(model: &CameraModel, m: &CameraMotion, scene: &Scene, frame: &Frame) -> f64 {
+/// Peak image speeds over the background grid and the gates.
+pub fn image_motion(model: &CameraModel, m: &CameraMotion, scene: &Scene, frame: &Frame) -> ImageMotion {
     let to_cam = m.q_cam_to_ned.inverse();
     let v_cam = to_cam * m.vel_ned;
     let mut peak: f64 = 0.0;
@@ -115,6 +152,7 @@ pub fn peak_image_speed_px_s(model: &CameraModel, m: &CameraMotion, scene: &Scen
             peak = peak.max(image_speed(model, &p, &p_dot));
         }
     }
+    let mut out = ImageMotion { background_px_s: peak, gate_px_s: 0.0, gate_tube_px: f64::INFINITY };
     for g in &scene.gates {
         let t = &g.torus;
         let c = to_cam * (t.center_ned - m.pos_ned);
@@ -127,8 +165,55 @@ pub fn peak_image_speed_px_s(model: &CameraModel, m: &CameraMotion, scene: &Scen
             let phi = std::f64::consts::TAU * s as f64 / 16.0;
             let p = c + (e1 * phi.cos() + e2 * phi.sin()) * (t.major_radius_m + t.minor_radius_m);
             let p_dot = v_rel - m.omega_cam.cross(&p);
-            peak = peak.max(image_speed(model, &p, &p_dot));
+            out.gate_px_s = out.gate_px_s.max(image_speed(model, &p, &p_dot));
+            if p.z > 0.05 {
+                let tube_px = 2.0 * t.minor_radius_m * model.intrinsics.fx.min(model.intrinsics.fy) / p.z;
+                out.gate_tube_px = out.gate_tube_px.min(tube_px);
+            }
         }
     }
-    peak
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_interval_follows_the_tighter_of_the_background_and_gate_limits() {
+        let rate = RenderRateConfig::default();
+        let still = ImageMotion { background_px_s: 0.0, gate_px_s: 0.0, gate_tube_px: f64::INFINITY };
+        // Nothing moves: the 200 Hz floor.
+        assert_eq!(rate.interval_us(&still), 5000);
+        // Background at 2000 px/s: 1 px per sample.
+        let bg = ImageMotion { background_px_s: 2000.0, ..still };
+        assert_eq!(rate.interval_us(&bg), 500);
+        // A gate at 1800 px/s with a 45 px tube: 4 px per sample (the tube allows 4.5).
+        let gate = ImageMotion { gate_px_s: 1800.0, gate_tube_px: 45.0, ..still };
+        assert_eq!(rate.interval_us(&gate), 2222);
+        // With a 12 px tube the tube limit wins: 1.2 px.
+        let thin = ImageMotion { gate_tube_px: 12.0, ..gate };
+        assert_eq!(rate.interval_us(&thin), 666);
+        // Both moving: the tighter one.
+        let both = ImageMotion { background_px_s: 2000.0, ..gate };
+        assert_eq!(rate.interval_us(&both), 500);
+        // Very fast: the 10 kHz ceiling.
+        let fast = ImageMotion { background_px_s: 1e9, ..still };
+        assert_eq!(rate.interval_us(&fast), 100);
+    }
+
+    #[test]
+    fn bad_limits_are_rejected() {
+        let ok = RenderRateConfig::default();
+        assert!(ok.validate().is_ok());
+        for bad in [
+            RenderRateConfig { max_gate_px_per_step: 0.0, ..ok },
+            RenderRateConfig { max_gate_px_per_step: f64::NAN, ..ok },
+            RenderRateConfig { max_tube_fraction_per_step: 0.0, ..ok },
+            RenderRateConfig { max_tube_fraction_per_step: 1.5, ..ok },
+            RenderRateConfig { max_px_per_step: -1.0, ..ok },
+        ] {
+            assert!(bad.validate().is_err(), "{bad:?}");
+        }
+    }
 }

@@ -18,6 +18,10 @@
 //! 3. the previous render's spans are restored from the background cache by slice copies,
 //!    and [`Renderer::output`] reports `previous ∪ current` spans ([`Changed::Spans`]), or
 //!    [`Changed::All`] after a full render, so that the DVS visits only those pixels.
+//! 4. [`edge_timing`] finds the pixels whose coverage by a gate changed since the previous
+//!    render and sets the part of the interval in which the silhouette crossed each
+//!    ([`Frame::ramp_start`], [`Frame::ramp_end`]), so that a gate may move several pixels
+//!    between samples without its events losing their timing.
 //!
 //! # Performance
 //!
@@ -42,9 +46,11 @@
 use nalgebra::{UnitQuaternion, Vector3};
 
 // Parts of the gate rendering, in files of their own next to this one (`camera/`).
+pub mod edge_timing;
 pub mod gate_spans;
 pub mod ring_span;
 
+use self::edge_timing::EdgeTiming;
 use self::gate_spans::{GateSpans, RingView};
 use self::ring_span::{RingRays, RowLanes};
 use super::background::Background;
@@ -63,19 +69,32 @@ pub struct Frame {
     pub log_i: Vec<f32>,
     /// Depth along the optical axis, m; `INFINITY` where no surface is hit.
     pub depth_m: Vec<f32>,
+    /// When, within the interval since the previous render, each pixel's change happened:
+    /// from fraction `ramp_start` to `ramp_end` of it (`0 ≤ start < end ≤ 1`; 0 and 1, the
+    /// whole interval, except where a gate's silhouette swept the pixel, see
+    /// [`edge_timing`]). The DVS interpolates the pixel's log intensity over that part only.
+    pub ramp_start: Vec<f32>,
+    pub ramp_end: Vec<f32>,
 }
 
 impl Frame {
     pub(super) fn new(width: u32, height: u32) -> Self {
         let n = width as usize * height as usize;
-        Frame { width, height, log_i: vec![0.0; n], depth_m: vec![f32::INFINITY; n] }
+        Frame::from_log(width, height, vec![0.0; n])
     }
 
     /// A frame with the given log intensities and no depth (for driving the DVS directly).
     pub fn from_log(width: u32, height: u32, log_i: Vec<f32>) -> Self {
         assert_eq!(log_i.len(), width as usize * height as usize, "frame size");
         let n = log_i.len();
-        Frame { width, height, log_i, depth_m: vec![f32::INFINITY; n] }
+        Frame {
+            width,
+            height,
+            log_i,
+            depth_m: vec![f32::INFINITY; n],
+            ramp_start: vec![0.0; n],
+            ramp_end: vec![1.0; n],
+        }
     }
 
     /// Linear intensity at `(x, y)` (> 0).
@@ -107,6 +126,10 @@ pub struct RenderStats {
     pub ring_rays: u64,
     /// Of those, the ones the f32 fast path left to the exact f64 path.
     pub exact_rays: u64,
+    /// Pixels a gate's silhouette swept between two renders, and of those the ones left
+    /// without a crossing time ([`edge_timing`]).
+    pub swept_px: u64,
+    pub untimed_px: u64,
 }
 
 /// Renderer state for one camera: buffers reused from frame to frame.
@@ -132,6 +155,9 @@ pub struct Renderer {
     /// The current row's candidate columns of one gate, and the hit loop's scratch.
     row_cols: Vec<(u32, u32)>,
     row_lanes: RowLanes,
+    /// When the silhouettes crossed the pixels they swept (not for depth-only renders).
+    edge_timing: EdgeTiming,
+    timing_on: bool,
     stats: RenderStats,
     last_full: bool,
     depth_only: bool,
@@ -159,6 +185,8 @@ impl Renderer {
             changed_spans: Vec::new(),
             row_cols: Vec::new(),
             row_lanes: RowLanes::default(),
+            edge_timing: EdgeTiming::default(),
+            timing_on: true,
             stats: RenderStats::default(),
             last_full: true,
             depth_only: false,
@@ -173,6 +201,12 @@ impl Renderer {
     pub fn set_depth_only(&mut self, depth_only: bool) {
         self.depth_only = depth_only;
         self.bg_pose = None;
+    }
+
+    /// Time the gates' silhouettes within the render interval (default on; off: every
+    /// pixel's change spans the whole interval, as with no [`edge_timing`]). For comparisons.
+    pub fn set_edge_timing(&mut self, on: bool) {
+        self.timing_on = on;
     }
 
     pub fn frame(&self) -> &Frame {
@@ -248,6 +282,12 @@ impl Renderer {
         }
         let shade = GateShade::new(&scene.lighting);
         let w = self.model.width;
+        let timing = !self.depth_only && self.timing_on;
+        if timing {
+            self.edge_timing.begin(self.frame.depth_m.len());
+        } else {
+            self.edge_timing.reset(&mut self.frame);
+        }
         for (g, &(a, b)) in self.gate_ranges.iter().enumerate() {
             let rays = &self.gate_rays[g];
             // One row's spans at a time, as one stream of lanes (spans may cross rows in the
@@ -255,6 +295,8 @@ impl Renderer {
             let mut row = RowCast {
                 frame: &mut self.frame,
                 bg: (g == 0).then_some(&self.bg),
+                bg_depth: &self.bg.depth_m,
+                timing: timing.then_some(&mut self.edge_timing),
                 rays,
                 shade: &shade,
                 lanes: &mut self.row_lanes,
@@ -288,8 +330,16 @@ impl Renderer {
         // copies visit them.
         trim_to_hits(&self.cur_spans, &self.frame.depth_m, &self.bg.depth_m, &mut self.spare_spans);
         std::mem::swap(&mut self.cur_spans, &mut self.spare_spans);
-        if !full {
-            union_into(&self.prev_spans, &self.cur_spans, &mut self.changed_spans);
+        union_into(&self.prev_spans, &self.cur_spans, &mut self.changed_spans);
+        if timing {
+            let swept = self.edge_timing.update(
+                &self.changed_spans,
+                &mut self.frame,
+                &self.gate_rays,
+                self.model.intrinsics.fx,
+            );
+            self.stats.swept_px += swept.timed + swept.untimed;
+            self.stats.untimed_px += swept.untimed;
         }
         std::mem::swap(&mut self.prev_spans, &mut self.cur_spans);
         self.last_full = full;
@@ -354,6 +404,9 @@ struct RowCast<'a> {
     frame: &'a mut Frame,
     /// The background, for the first gate (which writes every pixel of its spans).
     bg: Option<&'a Frame>,
+    /// The background's depth, and where to mark the pixels a gate covers (for the DVS).
+    bg_depth: &'a [f32],
+    timing: Option<&'a mut EdgeTiming>,
     rays: &'a RingRays,
     shade: &'a GateShade,
     lanes: &'a mut RowLanes,
@@ -366,12 +419,20 @@ impl RowCast<'_> {
     fn cast(&mut self, y: u32, cols: &[(u32, u32)]) -> usize {
         let row = (y * self.width) as usize..((y + 1) * self.width) as usize;
         let base = self.bg.map(|bg| (&bg.depth_m[row.clone()], &bg.log_i[row.clone()]));
-        let (depth, log_i) = (&mut self.frame.depth_m[row.clone()], &mut self.frame.log_i[row]);
-        if self.depth_only {
+        let (depth, log_i) = (&mut self.frame.depth_m[row.clone()], &mut self.frame.log_i[row.clone()]);
+        let exact = if self.depth_only {
             self.rays.cast_row::<false>(y, cols, base, depth, log_i, self.shade, self.lanes)
         } else {
             self.rays.cast_row::<true>(y, cols, base, depth, log_i, self.shade, self.lanes)
+        };
+        if let Some(t) = self.timing.as_deref_mut() {
+            // While the row is in cache.
+            for &(x0, x1) in cols {
+                let r = row.start + x0 as usize..row.start + x1 as usize;
+                t.mark(r.start, &self.frame.depth_m[r.clone()], &self.bg_depth[r]);
+            }
         }
+        exact
     }
 }
 

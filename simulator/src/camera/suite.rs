@@ -18,7 +18,7 @@ use super::config::SensorsConfig;
 use super::depth::DepthCamera;
 use super::dvs::{DvsEmulator, DvsStats};
 use super::model::CameraModel;
-use super::rate::{CameraMotion, RenderRateConfig, peak_image_speed_px_s};
+use super::rate::{CameraMotion, RenderRateConfig, image_motion};
 use super::render::{RenderStats, Renderer};
 use super::scene::Scene;
 use crate::vehicle::VehicleState;
@@ -246,7 +246,7 @@ impl SensorSuite {
 }
 
 /// The time of the sample after one taken at `t_us` in state `s`: at most `max_px_per_step`
-/// of image motion later, and no later than the current batch's end when batches are to be
+/// of background and `max_gate_px_per_step` of gate image motion later, and no later than the current batch's end when batches are to be
 /// released on time.
 fn next_sample_us(
     h: &DvsHead,
@@ -257,8 +257,8 @@ fn next_sample_us(
     t_us: u64,
 ) -> u64 {
     let motion = camera_motion(model, s);
-    let speed = peak_image_speed_px_s(model, &motion, scene, h.renderer.frame());
-    let mut t_next = t_us + h.rate.interval_us(speed);
+    let speed = image_motion(model, &motion, scene, h.renderer.frame());
+    let mut t_next = t_us + h.rate.interval_us(&speed);
     if h.rate.sample_at_batch_end {
         // Batches tile time at multiples of their span: the first boundary after `t_us`.
         let span_us = cfg.dvs.batch_span_us.max(1) as u64;

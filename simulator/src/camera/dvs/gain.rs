@@ -49,6 +49,14 @@ pub(crate) fn lowpass_gain(log_i: f32, k: f32) -> f32 {
     1.0 - exp2_core(y)
 }
 
+/// `1 − exp(−k)` for `k ≥ 0`, the gain of a constant low-pass over `k` time constants, by the
+/// same polynomial.
+#[inline(always)]
+pub(crate) fn constant_gain(k: f32) -> f32 {
+    let y = -k * LOG2_E;
+    1.0 - exp2_core(if y < EXP2_MIN { EXP2_MIN } else { y })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -82,5 +90,9 @@ mod tests {
             }
         }
         assert!(lowpass_gain(-1.0, 0.0).abs() < 1e-6, "no time, (almost) no change");
+        for k in [0.0f64, 1e-4, 0.01, 0.3, 1.0, 5.0, 80.0, 1e4] {
+            let want = 1.0 - (-k).exp();
+            assert!((constant_gain(k as f32) as f64 - want).abs() < 4e-6, "k {k}");
+        }
     }
 }

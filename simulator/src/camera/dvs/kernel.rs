@@ -9,7 +9,7 @@
 //! LLVM vectorises it for each instruction set it is compiled for ([`super::super::simd`]);
 //! the low-pass variant is a const parameter, so each is its own loop.
 
-use super::gain::lowpass_gain;
+use super::gain::{constant_gain, lowpass_gain};
 
 /// Pixels per chunk: two AVX-512 vectors, four AVX2 ones. A call of the kernel is bound by
 /// the latency of the low-pass gain's chain and by its fixed cost (constants, mask
@@ -53,6 +53,9 @@ pub(super) fn crosses(diff: f32, c_on: f32, c_off: f32) -> bool {
 #[derive(Debug)]
 pub(super) struct Chunk<'a, const N: usize> {
     pub input: &'a [f32; N],
+    /// Where in the interval each pixel's change starts (fraction): the low-pass sees the new
+    /// input for the rest of it ([`super::super::render::Frame::ramp_start`]).
+    pub ramp_start: &'a [f32; N],
     pub l_mem: &'a mut [f32; N],
     pub l_ref: &'a [f32; N],
     pub c_on: &'a [f32; N],
@@ -85,10 +88,17 @@ pub(super) fn update<const MODE: u8, const N: usize>(
     let mut unsettled = 0u32;
     // The gains first, in a loop of their own: a long dependency chain per pixel, with
     // nothing else in the loop the lanes of several vectors overlap.
+    // A pixel whose change starts at fraction `s` of the interval holds its state until
+    // then (an approximation for one still settling) and follows the new input for the rest,
+    // `(1 − s)·k`; `s` is 0 except where a silhouette swept the pixel, and then `k·1` is `k`.
     let mut alpha = [lp.alpha; N];
     if MODE == LP_INTENSITY {
-        for (a, &input) in alpha.iter_mut().zip(ch.input) {
-            *a = lowpass_gain(input, lp.k);
+        for (a, (&input, &s)) in alpha.iter_mut().zip(ch.input.iter().zip(ch.ramp_start)) {
+            *a = lowpass_gain(input, lp.k * (1.0 - s));
+        }
+    } else if MODE == LP_CONST && ch.ramp_start.iter().any(|&s| s != 0.0) {
+        for (a, &s) in alpha.iter_mut().zip(ch.ramp_start) {
+            *a = if s == 0.0 { lp.alpha } else { constant_gain(lp.k * (1.0 - s)) };
         }
     }
     for j in 0..N {

@@ -316,10 +316,14 @@ fn plain_model(dvs: &DvsEmulator, frames: &[(u64, Frame)]) -> (Vec<RawEvent>, u6
             for _ in 0..((diff.abs() / c) as u32).min(10_000) {
                 let level = l_ref[i] + if on { c } else { -c };
                 let frac = if span.abs() > 1e-12 { ((level - x0) / span).clamp(0.0, 1.0) } else { 1.0 };
-                let t = t0 + (frac as f64 * dt as f64 + 0.5) as i64 as u64;
+                let mut t = t0 + (frac as f64 * dt as f64 + 0.5) as i64 as u64;
                 if t as i64 - last[i] < refr {
-                    suppressed += 1;
-                    break;
+                    // Reported when the dead time ends, if within the interval.
+                    if last[i] + refr > *t1 as i64 {
+                        suppressed += 1;
+                        break;
+                    }
+                    t = (last[i] + refr) as u64;
                 }
                 last[i] = t as i64;
                 l_ref[i] = level;
@@ -363,8 +367,12 @@ fn refractory_pixels_match_a_plain_per_pixel_model_exactly() {
 
 /// A 300 ms run of the whole sensor suite at 346×260 with the realistic preset (room, gate
 /// sliding at 4 m/s; hovering, then drifting forward): the hash of every event batch,
-/// header and events, and the DVS counters. Pins the exact output of the optimised code:
-/// the constants were recorded before the round-3 rewrite of the span and event passes.
+/// header and events, and the DVS counters. Pins the exact output of the optimised code. The
+/// constants were recorded when the gates' silhouettes began to be timed within a sample
+/// (`render::edge_timing`, with the render limits of `rate`) and crossings held by the
+/// refractory period began to be reported when it ends, which changed the stream on
+/// purpose; before, they had pinned it through the round-3 rewrite of the span and event
+/// passes.
 #[test]
 fn suite_event_stream_is_bit_identical_to_the_recorded_one() {
     use std::hash::{Hash, Hasher};
@@ -386,5 +394,50 @@ fn suite_event_stream_is_bit_identical_to_the_recorded_one() {
     // Not the pixels visited: they depend on the renderer's changed spans and the work-list
     // padding, not only on what the DVS computes.
     let got = (hasher.finish(), events, s.signal_events, s.noise_events, s.refractory_suppressed);
-    assert_eq!(got, (8_033_560_052_496_059_751, 582_701, 582_955, 282, 118_491));
+    assert_eq!(got, (10_093_930_554_650_870_402, 590_521, 591_495, 312, 10_350));
+}
+
+/// A frame of constant log intensity `l` whose pixels all change over fractions
+/// `start..end` of the interval (as a swept silhouette's do).
+fn ramped(l: f32, start: f32, end: f32) -> Frame {
+    let mut f = Frame::from_log(W, H, vec![l; (W * H) as usize]);
+    f.ramp_start.fill(start);
+    f.ramp_end.fill(end);
+    f
+}
+
+#[test]
+fn a_pixel_changes_within_its_ramp_only() {
+    // 1.1 ln up over 0.25..0.5 of a 4 ms interval: five ON events per pixel.
+    let mut clean = DvsEmulator::new(DvsConfig::clean(), W, H, 1);
+    let mut out = Vec::new();
+    clean.process(0, &ramped(-2.0, 0.0, 1.0), Changed::All, &mut out);
+    clean.process(4000, &ramped(-0.9, 0.25, 0.5), Changed::All, &mut out);
+    assert_eq!(out.len(), 5 * (W * H) as usize);
+    for e in &out {
+        assert!(e.on && (1000..=2000).contains(&e.t_us), "{e:?}");
+    }
+    // Equally spaced levels, linear in the ramp: 1000 + 1000·(0.2·k/1.1), k = 1..5.
+    let mut t: Vec<u64> = out.iter().filter(|e| (e.x, e.y) == (3, 1)).map(|e| e.t_us).collect();
+    t.sort_unstable();
+    assert_eq!(t, [1182, 1364, 1545, 1727, 1909]);
+
+    // With a low-pass the state follows the new input from the ramp's start to the
+    // interval's end: as if the interval had begun there.
+    let lowpass = DvsConfig { lowpass_cutoff_hz: 300.0, ..DvsConfig::clean() };
+    for (name, cfg) in [
+        ("constant", lowpass),
+        ("intensity-dependent", DvsConfig { lowpass_intensity_dependent: true, ..lowpass }),
+    ] {
+        let (mut ramp, mut late) = (DvsEmulator::new(cfg, W, H, 1), DvsEmulator::new(cfg, W, H, 1));
+        let mut out = Vec::new();
+        ramp.process(0, &ramped(-2.0, 0.0, 1.0), Changed::All, &mut out);
+        ramp.process(4000, &ramped(-0.9, 0.75, 1.0), Changed::All, &mut out);
+        assert!(out.iter().all(|e| e.t_us >= 3000), "{name}: events from the ramp's start on");
+        late.process(3000, &ramped(-2.0, 0.0, 1.0), Changed::All, &mut Vec::new());
+        late.process(4000, &ramped(-0.9, 0.0, 1.0), Changed::All, &mut Vec::new());
+        let (a, b) = (ramp.low_passed(3, 1), late.low_passed(3, 1));
+        assert!((a - b).abs() < 1e-6, "{name}: {a} vs {b}");
+        assert!(a > -1.9 && a < -0.95, "{name}: still settling ({a})");
+    }
 }

@@ -1,6 +1,7 @@
 //! Behaviour tests of the camera cores against the geometry and eq. (1).
 
 mod dvs_eq1;
+mod edge_timing;
 mod render_geometry;
 mod suite_io;
 

@@ -5,7 +5,7 @@ use nalgebra::Vector3;
 use super::{hovering, ring_scene};
 use crate::camera::model::CameraModel;
 use crate::camera::render::ring_span::{CHUNK_PX, RingRays, RowLanes};
-use crate::camera::render::{Changed, Renderer};
+use crate::camera::render::{Changed, Frame, Renderer};
 use crate::camera::ring::LocalTorus;
 use crate::camera::scene::{Lighting, Scene, SceneGate, Wall};
 use crate::camera::shade::GateShade;
@@ -15,6 +15,12 @@ use crate::world::geometry::Aabb;
 use crate::world::geometry::Torus;
 
 /// Ring pixels (centre coordinates and depth): depth within the tube's depth range at `d` m.
+/// A frame's image (the ramps describe the interval since the previous render, which a
+/// fresh renderer does not have).
+fn image(f: &Frame) -> (&[f32], &[f32]) {
+    (&f.log_i, &f.depth_m)
+}
+
 fn ring_pixels(cam: &CameraModel, r: &Renderer, d: f32) -> Vec<(f64, f64, f32)> {
     let f = r.frame();
     let mut pix = Vec::new();
@@ -124,7 +130,7 @@ fn incremental_render_equals_full_render() {
         assert_eq!(full, k == 0, "only the first render is full for a still camera");
         let mut fresh = Renderer::new(cam, 0.0);
         fresh.render(&pose, &scene);
-        assert_eq!(inc.frame(), fresh.frame(), "step {k}");
+        assert_eq!(image(inc.frame()), image(fresh.frame()), "step {k}");
     }
     let s = inc.stats();
     assert_eq!((s.full_renders, s.incremental_renders), (1, 39));
@@ -344,19 +350,19 @@ fn incremental_render_equals_full_render_with_two_overlapping_gates() {
         inc.render(&pose, &scene);
         let mut fresh = Renderer::new(cam, 0.0);
         fresh.render(&pose, &scene);
-        assert_eq!(inc.frame(), fresh.frame(), "step {k}");
+        assert_eq!(image(inc.frame()), image(fresh.frame()), "step {k}");
         // Moving away: a step with one gate only, then none.
         if k == 29 {
             scene.gates.truncate(1);
             inc.render(&pose, &scene);
             let mut fresh = Renderer::new(cam, 0.0);
             fresh.render(&pose, &scene);
-            assert_eq!(inc.frame(), fresh.frame(), "one gate left");
+            assert_eq!(image(inc.frame()), image(fresh.frame()), "one gate left");
             scene.gates.clear();
             inc.render(&pose, &scene);
             let mut fresh = Renderer::new(cam, 0.0);
             fresh.render(&pose, &scene);
-            assert_eq!(inc.frame(), fresh.frame(), "no gate left");
+            assert_eq!(image(inc.frame()), image(fresh.frame()), "no gate left");
         }
     }
 }
