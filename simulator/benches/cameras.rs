@@ -77,6 +77,7 @@ struct Row {
     renders: u64,
     ring_rays: u64,
     dvs_pixels: u64,
+    bg_rows: u64,
     depth_frames: u64,
 }
 
@@ -132,6 +133,7 @@ fn run(preset: &'static str, forward_m_s: f64, seconds: f64, scenario: &Scenario
         renders: after.dvs_renders - before.dvs_renders,
         ring_rays: after.render.ring_rays - before.render.ring_rays,
         dvs_pixels: after.dvs.pixels_processed - before.dvs.pixels_processed,
+        bg_rows: after.render.bg_rows - before.render.bg_rows,
         depth_frames: after.depth_frames - before.depth_frames,
     }
 }
@@ -187,9 +189,11 @@ fn main() {
             r.depth_frames,
         );
         println!(
-            "          per render: {:.0} ring rays, {:.0} DVS pixel updates",
+            "          per render: {:.0} ring rays, {:.0} DVS pixel updates; {:.0} background rows \
+             re-rendered per simulated second besides the full renders",
             r.ring_rays as f64 / r.renders.max(1) as f64,
-            r.dvs_pixels as f64 / r.renders.max(1) as f64
+            r.dvs_pixels as f64 / r.renders.max(1) as f64,
+            r.bg_rows as f64 / r.sim_s
         );
     }
     println!("\nRTF = simulated seconds per wall-clock second (one core), RTF_cpu = per second of this");

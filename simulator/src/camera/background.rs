@@ -63,6 +63,8 @@ pub struct Background {
     funcs: Vec<TexFunc>,
     faces: Vec<Face>,
     scratch: Box<surface::Scratch>,
+    /// Per-row nearest depths of a whole render (scratch of [`Self::render`]).
+    row_min: Vec<f32>,
 }
 
 /// A wall box relative to the camera, for one render.
@@ -94,6 +96,7 @@ impl Background {
             funcs: Vec::new(),
             faces: Vec::new(),
             scratch: Box::default(),
+            row_min: Vec::new(),
         }
     }
 
@@ -106,6 +109,27 @@ impl Background {
         depth_only: bool,
         out: &mut Frame,
     ) -> f64 {
+        let mut row_min = std::mem::take(&mut self.row_min);
+        row_min.resize(self.model.height as usize, 0.0);
+        self.render_rows(pose, scene, depth_only, &[(0, self.model.height)], out, &mut row_min);
+        let min = row_min.iter().fold(f32::INFINITY, |m, &d| m.min(d));
+        self.row_min = row_min;
+        min as f64
+    }
+
+    /// Renders the rows `rows` (ranges `first..end`, each within the image) of what
+    /// [`Self::render`] renders into the same rows of `out`, and each such row's nearest depth
+    /// (m) into `row_min_depth_m` (one entry per image row); the other rows are left as they
+    /// are. A row comes out the same whichever rows are rendered with it.
+    pub fn render_rows(
+        &mut self,
+        pose: &(Vector3<f64>, UnitQuaternion<f64>),
+        scene: &Scene,
+        depth_only: bool,
+        rows: &[(u32, u32)],
+        out: &mut Frame,
+        row_min_depth_m: &mut [f32],
+    ) {
         let (o, q) = pose;
         let rot = q.to_rotation_matrix();
         let m = rot.matrix();
@@ -115,8 +139,9 @@ impl Background {
         let sky_log = scene.lighting.sky_intensity.ln() as f32;
         let c32 = [c0.x as f32, c0.y as f32, c0.z as f32];
         let frame = RowFrame { o, c: [c0, c1, c2], c32, floor_h, sky_log, depth_only };
-        let min_depth = rows_simd(self, &frame, out);
-        min_depth as f64
+        for &(first, end) in rows {
+            rows_simd(self, &frame, first..end, out, row_min_depth_m);
+        }
     }
 
     /// Per-render set-up: the boxes relative to the camera, the faces' shading and the
@@ -210,19 +235,31 @@ struct RowFrame<'a> {
 
 simd::dispatch! {
     /// [`rows_body`], vectorised for this CPU ([`simd`]).
-    fn rows_simd(bg: &mut Background, fr: &RowFrame<'_>, out: &mut Frame) -> f32 => rows_body
+    fn rows_simd(
+        bg: &mut Background,
+        fr: &RowFrame<'_>,
+        rows: std::ops::Range<u32>,
+        out: &mut Frame,
+        row_min_depth_m: &mut [f32],
+    ) => rows_body
 }
 
-/// The row loop of [`Background::render`]: geometry, then texture, row by row; returns the
-/// nearest depth, m.
+/// The row loop of [`Background::render_rows`] over `rows`: geometry, then texture, row by
+/// row, and each row's nearest depth, m.
 #[inline(always)]
-fn rows_body(bg: &mut Background, fr: &RowFrame<'_>, out: &mut Frame) -> f32 {
+fn rows_body(
+    bg: &mut Background,
+    fr: &RowFrame<'_>,
+    rows: std::ops::Range<u32>,
+    out: &mut Frame,
+    row_min_depth_m: &mut [f32],
+) {
     let RowFrame { o, c: [c0, c1, c2], c32, floor_h, sky_log, depth_only } = *fr;
     let fx = bg.model.intrinsics.fx;
     let k = bg.model.intrinsics;
     let w = bg.model.width as usize;
-    let mut min_depth = f32::INFINITY;
-    for (j, &yn) in bg.yn.iter().enumerate() {
+    let (first, end) = (rows.start as usize, rows.end as usize);
+    for (j, &yn) in bg.yn.iter().enumerate().take(end).skip(first) {
         let row = c2 + c1 * yn;
         let r32 = [row.x as f32, row.y as f32, row.z as f32];
         rows::start_row(r32, c32, &bg.xn, floor_h, &mut bg.inv, &mut bg.t, &mut bg.code);
@@ -240,7 +277,7 @@ fn rows_body(bg: &mut Background, fr: &RowFrame<'_>, out: &mut Frame) -> f32 {
             let inv = [&bg.inv[0][a..e], &bg.inv[1][a..e], &bg.inv[2][a..e]];
             rows::box_pass(inv, lo, hi, b.code, &mut bg.t[a..e], &mut bg.code[a..e]);
         }
-        min_depth = min_depth.min(rows::min_of(&bg.t));
+        row_min_depth_m[j] = rows::min_of(&bg.t);
         let base = j * w;
         out.depth_m[base..base + w].copy_from_slice(&bg.t);
         let log_row = &mut out.log_i[base..base + w];
@@ -293,7 +330,6 @@ fn rows_body(bg: &mut Background, fr: &RowFrame<'_>, out: &mut Frame) -> f32 {
             a = e;
         }
     }
-    min_depth
 }
 
 /// End of the run of equal codes starting at `a`, at most `end`. Blocks of 16 codes are

@@ -46,10 +46,12 @@
 use nalgebra::{UnitQuaternion, Vector3};
 
 // Parts of the gate rendering, in files of their own next to this one (`camera/`).
+pub mod bg_cache;
 pub mod edge_timing;
 pub mod gate_spans;
 pub mod ring_span;
 
+use self::bg_cache::{BgCache, MAX_EPOCHS};
 use self::edge_timing::EdgeTiming;
 use self::gate_spans::{GateSpans, RingView};
 use self::ring_span::{RingRays, RowLanes};
@@ -126,6 +128,8 @@ pub struct RenderStats {
     pub ring_rays: u64,
     /// Of those, the ones the f32 fast path left to the exact f64 path.
     pub exact_rays: u64,
+    /// Background rows re-rendered in incremental renders ([`bg_cache`]).
+    pub bg_rows: u64,
     /// Pixels a gate's silhouette swept between two renders, and of those the ones left
     /// without a crossing time ([`edge_timing`]).
     pub swept_px: u64,
@@ -139,8 +143,11 @@ pub struct Renderer {
     frame: Frame,
     bg: Frame,
     background: Background,
-    bg_pose: Option<(Vector3<f64>, UnitQuaternion<f64>)>,
-    bg_min_depth_m: f64,
+    /// Which rows of `bg` are good from which pose.
+    bg_cache: BgCache,
+    /// The rows to re-render, and the pixels they cover (this render).
+    stale_rows: Vec<(u32, u32)>,
+    bg_spans: Vec<Span>,
     bg_tolerance_px: f64,
     gate_spans: GateSpans,
     /// Candidate spans of each gate this render (gate g at `gate_ranges[g]`) and its rays.
@@ -172,8 +179,9 @@ impl Renderer {
             frame: Frame::new(model.width, model.height),
             bg: Frame::new(model.width, model.height),
             background: Background::new(&model),
-            bg_pose: None,
-            bg_min_depth_m: f64::INFINITY,
+            bg_cache: BgCache::new(model.height),
+            stale_rows: Vec::new(),
+            bg_spans: Vec::new(),
             bg_tolerance_px: bg_tolerance_px.max(0.0),
             gate_spans: GateSpans::default(),
             ring_spans: Vec::new(),
@@ -200,7 +208,7 @@ impl Renderer {
     /// Skip texture and shading (`log_i` is left at 0): for the depth camera.
     pub fn set_depth_only(&mut self, depth_only: bool) {
         self.depth_only = depth_only;
-        self.bg_pose = None;
+        self.bg_cache.invalidate();
     }
 
     /// Time the gates' silhouettes within the render interval (default on; off: every
@@ -219,7 +227,7 @@ impl Renderer {
 
     /// Forgets the background cache: the next render is a full one.
     pub fn invalidate(&mut self) {
-        self.bg_pose = None;
+        self.bg_cache.invalidate();
     }
 
     /// The last frame and which of its pixels the last render changed.
@@ -230,24 +238,42 @@ impl Renderer {
     /// Renders the scene from the camera pose `(pos_ned, q_cam_to_ned)`; true if every pixel
     /// was rendered afresh (see [`Self::output`]).
     pub fn render(&mut self, pose: &(Vector3<f64>, UnitQuaternion<f64>), scene: &Scene) -> bool {
-        let full = match &self.bg_pose {
-            None => true,
-            Some((p0, q0)) => {
-                let angle = q0.angle_to(&pose.1);
-                let shift = (pose.0 - p0).norm() / self.bg_min_depth_m.max(1e-3);
-                self.model.intrinsics.fx.max(self.model.intrinsics.fy) * (angle + shift)
-                    > self.bg_tolerance_px
-                    || (self.bg_tolerance_px == 0.0 && (p0 != &pose.0 || q0 != &pose.1))
-            }
-        };
+        // The background rows the camera has moved too far for; a full render when that is
+        // all of them (or too many poses are kept).
+        let f_px = self.model.intrinsics.fx.max(self.model.intrinsics.fy);
+        let h = self.model.height;
+        let stale = self.bg_cache.stale_rows(pose, f_px, self.bg_tolerance_px, &mut self.stale_rows);
+        let full =
+            self.bg_cache.is_empty() || stale == h || (stale > 0 && self.bg_cache.epochs() >= MAX_EPOCHS);
+        self.bg_spans.clear();
         if full {
-            self.bg_min_depth_m = self.background.render(pose, scene, self.depth_only, &mut self.bg);
-            self.bg_pose = Some(*pose);
-            self.frame.log_i.copy_from_slice(&self.bg.log_i);
-            self.frame.depth_m.copy_from_slice(&self.bg.depth_m);
+            self.stale_rows.clear();
+            self.stale_rows.push((0, h));
+        }
+        if stale > 0 || full {
+            let rows = &self.stale_rows;
+            self.background.render_rows(
+                pose,
+                scene,
+                self.depth_only,
+                rows,
+                &mut self.bg,
+                &mut self.bg_cache.row_min_depth_m,
+            );
+            self.bg_cache.rendered(pose, rows);
+            let w = self.model.width;
+            for &(first, end) in rows {
+                let r = (first * w) as usize..(end * w) as usize;
+                self.frame.log_i[r.clone()].copy_from_slice(&self.bg.log_i[r.clone()]);
+                self.frame.depth_m[r.clone()].copy_from_slice(&self.bg.depth_m[r]);
+                self.bg_spans.push(Span::new(first * w, end * w));
+            }
+        }
+        if full {
             self.stats.full_renders += 1;
         } else {
             self.stats.incremental_renders += 1;
+            self.stats.bg_rows += stale as u64;
         }
         // Every gate's candidate spans first (`ring_spans`, gate g at `gate_ranges[g]`).
         let (o, q) = pose;
@@ -331,6 +357,10 @@ impl Renderer {
         trim_to_hits(&self.cur_spans, &self.frame.depth_m, &self.bg.depth_m, &mut self.spare_spans);
         std::mem::swap(&mut self.cur_spans, &mut self.spare_spans);
         union_into(&self.prev_spans, &self.cur_spans, &mut self.changed_spans);
+        if !self.bg_spans.is_empty() {
+            union_into(&self.changed_spans, &self.bg_spans, &mut self.spare_spans);
+            std::mem::swap(&mut self.changed_spans, &mut self.spare_spans);
+        }
         if timing {
             let swept = self.edge_timing.update(
                 &self.changed_spans,

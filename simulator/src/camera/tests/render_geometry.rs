@@ -456,3 +456,65 @@ fn row_streams_agree_with_the_span_by_span_cast_and_the_exact_path() {
         }
     }
 }
+
+#[test]
+fn a_drifting_camera_re_renders_the_near_rows_of_the_background_first() {
+    use crate::world::{GateConfig, World, WorldConfig};
+    let world = World::new(&WorldConfig {
+        gates: vec![GateConfig { speed_m_s: 4.0, ..GateConfig::at_depth(2.0) }],
+        room: Some(Default::default()),
+        walls: vec![],
+        texture_seed: 4,
+    })
+    .expect("world");
+    let cam = CameraModel::davis346();
+    let mut scene = Scene::default();
+    let mut r = Renderer::new(cam, 0.02);
+    let (w, h) = (cam.width as usize, cam.height as usize);
+    let mut refreshed = vec![0u32; h];
+    let mut prev: Option<Frame> = None;
+    for k in 0..200 {
+        let t = k as f64 * 2e-3;
+        scene.update_from_world(&world, t);
+        // Sinking 50 µm per render: 0.02 px of the floor below every ~4 renders.
+        let pose = cam.pose_in_world(&hovering(Vector3::new(0.0, 0.0, -1.5 + 5e-5 * k as f64)));
+        let full = r.render(&pose, &scene);
+        assert_eq!(full, k == 0, "render {k}: full only the first time");
+        let (frame, changed) = r.output();
+        let mut fresh = Renderer::new(cam, 0.0);
+        fresh.render(&pose, &scene);
+        if let (Some(p), Changed::Spans(spans)) = (&prev, changed) {
+            let inside = |i: usize| spans.iter().any(|s| s.start as usize <= i && i < s.end as usize);
+            for (y, count) in refreshed.iter_mut().enumerate() {
+                let row = y * w..(y + 1) * w;
+                let whole_row =
+                    spans.iter().any(|s| s.start as usize <= row.start && row.end <= s.end as usize);
+                if whole_row {
+                    // Re-rendered: exactly what a fresh render from here gives.
+                    *count += 1;
+                    assert_eq!(
+                        frame.log_i[row.clone()],
+                        fresh.frame().log_i[row.clone()],
+                        "render {k}, row {y}"
+                    );
+                    assert_eq!(frame.depth_m[row.clone()], fresh.frame().depth_m[row.clone()]);
+                }
+                // The DVS is told about every pixel that changed.
+                for i in row {
+                    if frame.log_i[i] != p.log_i[i] || frame.depth_m[i] != p.depth_m[i] {
+                        assert!(inside(i), "render {k}: pixel {i} changed outside the changed spans");
+                    }
+                }
+            }
+        }
+        prev = Some(frame.clone());
+    }
+    let stats = r.stats();
+    assert_eq!(stats.full_renders, 1);
+    assert!(stats.bg_rows > 0, "background rows re-rendered");
+    // The floor at the bottom is nearer than the ceiling at the top: refreshed more often, and
+    // the rows in between are not all refreshed together.
+    let (bottom, top) = (refreshed[h - 1], refreshed[0]);
+    assert!(bottom > top && top > 0, "bottom row {bottom}×, top row {top}×");
+    assert!(stats.bg_rows < (bottom as u64) * h as u64 * 3 / 4, "{} rows in all", stats.bg_rows);
+}
