@@ -107,13 +107,16 @@
 //! version that first computed every first crossing branch-free was slower and was dropped).
 //! The batcher's figures are in [`super::batch`].
 //!
-//! What is left at 1280×720 is mostly the *wake*: pixels a gate has just left, whose input is
-//! constant but whose low-pass has not settled (to within `kernel::SETTLED`, 2e-3): about 40 % of
-//! the visits (~52 k of ~127 k per render; ~6 k of ~13 k at 346×260). Their state follows a
-//! closed form, `x(t) = L + (x₀ − L)·e^{−(t−t₀)/τ(L)}`, and one that cannot reach a threshold
-//! before it settles could be parked and caught up when its input next changes instead of
-//! being visited at every sample; that would make span processing equal to whole-array
-//! processing only up to rounding, not bit for bit as now, and is not done.
+//! Parking settling pixels was tried (round 4) and dropped. A pixel whose input stays
+//! constant follows a closed form, `x(t) = L + (x₀ − L)·e^{−(t−t₀)/τ(L)}`, and one that
+//! cannot reach a threshold before it settles can be left off the active list and caught up
+//! when its input next changes (equal to per-sample processing up to rounding: measured
+//! state differences ≤ 2.2e-6, the same events). Once renders were ~4 px of gate motion
+//! apart, though, that *wake* was small: at 1280×720 hover ~35 k of ~107 k visits per
+//! incremental render were active pixels outside the changed spans, of which parking took
+//! ~7 k; the saved visits cost about what the per-chunk bit tests added (RTF_cpu at
+//! 1280×720 hover 0.65–0.75× with parking, 0.61–0.74× without: within the noise). The earlier estimate of 40 % wake visits had
+//! counted the whole-image visits of the background's full renders as active ones.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -43,7 +43,8 @@ pub struct RenderRateConfig {
     /// Largest motion of a gate's image between samples as a fraction of its tube's apparent
     /// width (default 0.1): the shading across the tube is interpolated linearly in between.
     pub max_tube_fraction_per_step: f64,
-    /// Camera motion below which the cached background is reused, px (default 0.02).
+    /// Image motion below which a row of the cached background is reused, px (default 0.02;
+    /// see `render::bg_cache`).
     pub bg_tolerance_px: f64,
     /// Also sample at every event-batch end, so each batch is released by the physics step
     /// that completes it (default false). With false, samples fall only where the image motion

@@ -6,9 +6,10 @@
 //! and textured ([`super::texture`]); the gates go through [`super::ring`].
 //!
 //! Speed comes from not re-rendering what cannot have changed. The static part (floor,
-//! walls, lighting) is rendered into a background cache whenever the camera has moved by more
-//! than `bg_tolerance_px` of image motion since the cache was made; otherwise only the pixels
-//! a gate may have covered in the previous frame or may cover now are redone, as spans:
+//! walls, lighting) is rendered into a background cache, row by row: a row is rendered again
+//! once the camera has moved by more than `bg_tolerance_px` of image motion for it since it
+//! was rendered ([`bg_cache`]; near rows go stale first). Beyond that, only the pixels a gate
+//! may have covered in the previous frame or may cover now are redone, as spans:
 //!
 //! 1. [`gate_spans`] turns each gate's projected geometry into candidate spans per row (a
 //!    provably conservative union of discs, within ~15 % of the pixels actually hit);
@@ -16,8 +17,9 @@
 //!    of lanes) in an f32 loop that vectorises, leaving only the rays it cannot vouch for to
 //!    the exact f64 path of [`super::ring`];
 //! 3. the previous render's spans are restored from the background cache by slice copies,
-//!    and [`Renderer::output`] reports `previous ∪ current` spans ([`Changed::Spans`]), or
-//!    [`Changed::All`] after a full render, so that the DVS visits only those pixels.
+//!    and [`Renderer::output`] reports `previous ∪ current` spans and the re-rendered
+//!    background rows ([`Changed::Spans`]), or [`Changed::All`] after a full render, so that
+//!    the DVS visits only those pixels;
 //! 4. [`edge_timing`] finds the pixels whose coverage by a gate changed since the previous
 //!    render and sets the part of the interval in which the silhouette crossed each
 //!    ([`Frame::ramp_start`], [`Frame::ramp_end`]), so that a gate may move several pixels
