@@ -244,6 +244,12 @@ mod tests {
         let r = c.dvs.model.resolve();
         assert_eq!((r.refractory_us, r.shot_noise_rate_hz), (100, 0.0));
         assert_eq!(c.depth.rate_hz, 15.0);
+        let c = SensorsConfig::from_toml_str(
+            "[dvs.render]\nmax_gate_px_per_step = 2.5\nmax_tube_fraction_per_step = 0.2\n",
+        )
+        .unwrap();
+        assert_eq!((c.dvs.render.max_gate_px_per_step, c.dvs.render.max_tube_fraction_per_step), (2.5, 0.2));
+        assert_eq!(c.dvs.render.max_px_per_step, 1.0, "the others keep their defaults");
         assert_eq!(SensorsConfig::preset("vga640_clean").unwrap().dvs.camera.preset, CameraPreset::Vga640);
         assert!(SensorsConfig::preset("vga641").is_none());
     }
@@ -256,6 +262,9 @@ mod tests {
             ("[dvs.model]\nthreshold_on = -0.2\n", "threshold_on"),
             ("[dvs.camera]\nwidth = 1\n", "image size"),
             ("[dvs.render]\nmin_rate_hz = 0.0\n", "min_rate_hz"),
+            ("[dvs.render]\nmax_gate_px_per_step = 0.0\n", "max_gate_px_per_step"),
+            ("[dvs.render]\nmax_tube_fraction_per_step = 2.0\n", "max_tube_fraction_per_step"),
+            ("[dvs.render]\nmax_gate_px = 2.0\n", "max_gate_px"),
             ("[depth]\nrange_min_m = 5.0\nrange_max_m = 1.0\n", "depth range"),
             ("[depth]\ndropout_prob = 2.0\n", "dropout_prob"),
         ] {
