@@ -74,7 +74,7 @@ pub struct Frame {
     /// Depth along the optical axis, m; `INFINITY` where no surface is hit.
     pub depth_m: Vec<f32>,
     /// When, within the interval since the previous render, each pixel's change happened:
-    /// from fraction `ramp_start` to `ramp_end` of it (`0 ≤ start < end ≤ 1`; 0 and 1, the
+    /// from fraction `ramp_start` to `ramp_end` of it (`0 ≤ start ≤ end ≤ 1`; 0 and 1, the
     /// whole interval, except where a gate's silhouette swept the pixel, see
     /// [`edge_timing`]). The DVS interpolates the pixel's log intensity over that part only.
     pub ramp_start: Vec<f32>,

@@ -245,9 +245,9 @@ impl SensorSuite {
     }
 }
 
-/// The time of the sample after one taken at `t_us` in state `s`: at most `max_px_per_step`
-/// of background and `max_gate_px_per_step` of gate image motion later, and no later than the current batch's end when batches are to be
-/// released on time.
+/// The time of the sample after one taken at `t_us` in state `s`: as much image motion later
+/// as [`RenderRateConfig::interval_us`] allows (background and gates each), and no later than
+/// the current batch's end when batches are to be released on time.
 fn next_sample_us(
     h: &DvsHead,
     model: &CameraModel,
@@ -257,8 +257,8 @@ fn next_sample_us(
     t_us: u64,
 ) -> u64 {
     let motion = camera_motion(model, s);
-    let speed = image_motion(model, &motion, scene, h.renderer.frame());
-    let mut t_next = t_us + h.rate.interval_us(&speed);
+    let image = image_motion(model, &motion, scene, h.renderer.frame());
+    let mut t_next = t_us + h.rate.interval_us(&image);
     if h.rate.sample_at_batch_end {
         // Batches tile time at multiples of their span: the first boundary after `t_us`.
         let span_us = cfg.dvs.batch_span_us.max(1) as u64;

@@ -75,15 +75,20 @@ impl EdgeTiming {
         }
     }
 
-    /// Forgets everything (for a render without timing): the ramps this set in `frame` go back
-    /// to the whole interval, and the next [`Self::update`] times nothing (it has no previous
-    /// render to compare with).
-    pub fn reset(&mut self, frame: &mut Frame) {
+    /// Puts the ramps the last update set in `frame` back to the whole interval.
+    fn clear_ramps(&mut self, frame: &mut Frame) {
         for &i in &self.timed {
             frame.ramp_start[i as usize] = 0.0;
             frame.ramp_end[i as usize] = 1.0;
         }
         self.timed.clear();
+    }
+
+    /// Forgets everything (for a render without timing): the ramps this set in `frame` go back
+    /// to the whole interval, and the next [`Self::update`] times nothing (it has no previous
+    /// render to compare with).
+    pub fn reset(&mut self, frame: &mut Frame) {
+        self.clear_ramps(frame);
         // Bits are only ever set while some gate is in the scene, and then `prev` holds it.
         if !self.prev.is_empty() {
             self.hit.fill(0);
@@ -104,11 +109,7 @@ impl EdgeTiming {
     /// (normalised spans), `rays` are the gates as now seen (in scene order), `fx` the
     /// camera's focal length, px.
     pub fn update(&mut self, swept: &[Span], frame: &mut Frame, rays: &[RingRays], fx: f64) -> SweptPixels {
-        for &i in &self.timed {
-            frame.ramp_start[i as usize] = 0.0;
-            frame.ramp_end[i as usize] = 1.0;
-        }
-        self.timed.clear();
+        self.clear_ramps(frame);
         find_swept(swept, frame.width, &mut self.hit, &mut self.covered, &mut self.swept);
         self.now.clear();
         self.now.extend(rays.iter().map(|r| GateLanes::new(r, fx)));
@@ -178,9 +179,7 @@ fn mark_body(bits: &mut [u64], start: usize, depth: &[f32], bg_depth: &[f32]) {
         } else {
             covered_slice(&depth[r.clone()], &bg_depth[r])
         };
-        let at = start + k;
-        let old = swap_bits(bits, at, m, 0);
-        swap_bits(bits, at, m, old | mask);
+        or_bits(bits, start + k, mask);
         k += m;
     }
 }
@@ -197,6 +196,15 @@ fn swap_bits(bits: &mut [u64], at: usize, m: usize, new: u32) -> u32 {
     bits[w] = pair as u64;
     bits[w + 1] = (pair >> 64) as u64;
     old ^ new
+}
+
+/// Sets the bits `new` (up to 32) at bit `at` of the bitset.
+#[inline(always)]
+fn or_bits(bits: &mut [u64], at: usize, new: u32) {
+    let (w, off) = (at / 64, (at % 64) as u32);
+    let wide = (new as u128) << off;
+    bits[w] |= wide as u64;
+    bits[w + 1] |= (wide >> 64) as u64;
 }
 
 /// The mask of the `N` pixels a gate covers (nearer than the background). The comparisons
@@ -444,6 +452,14 @@ mod tests {
             let new = next() as u32 & (u64::MAX >> (64 - m)) as u32;
             let want = (0..m).fold(0u32, |c, j| c | (((new >> j & 1 == 1) != plain[at + j]) as u32) << j);
             assert_eq!(swap_bits(&mut bits, at, m, new), want, "at {at}, {m} bits");
+            let mut ored = bits.clone();
+            let extra = next() as u32 & (u64::MAX >> (64 - m)) as u32;
+            or_bits(&mut ored, at, extra);
+            for i in 0..4 * 64 {
+                let set = |b: &[u64]| b[i / 64] >> (i % 64) & 1 == 1;
+                let added = i >= at && i < at + m && extra >> (i - at) & 1 == 1;
+                assert_eq!(set(&ored), set(&bits) || added, "or_bits: bit {i}");
+            }
             for j in 0..m {
                 plain[at + j] = new >> j & 1 == 1;
             }
