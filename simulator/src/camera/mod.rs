@@ -35,7 +35,9 @@
 //!   ([`rate`]). At 1280×720 (tube 45 px) that is 4× fewer renders with event times about as
 //!   good as before (per-pixel mean event time within 62 µs median / 338 µs p90 of a stream
 //!   sampled every 0.28 px, against 51 / 235 µs at 1 px per sample); at 346×260 the 12 px tube
-//!   allows only 1.2 px, so the render rate barely drops there.
+//!   allows only 1.2 px, so the render rate barely drops there. (Since then each swept
+//!   pixel's ramp is centred on its crossing, at no cost in speed: 53 / 181 µs at 4 px against
+//!   a stream sampled every 0.1 px, [`rate`].)
 //! - The background cache is kept row by row ([`render::bg_cache`]): the hover's vertical
 //!   wobble (±5 mm/s) re-renders the floor below the camera more often than the far wall
 //!   and the ceiling (at 1280×720, 25 000 rows per second instead of 52 whole images).

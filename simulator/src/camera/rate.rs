@@ -11,9 +11,13 @@
 //! interpolated linearly over the interval, which is only as good as the tube is wide: a
 //! gate also moves at most `max_tube_fraction_per_step` (default 0.1) of its tube's apparent
 //! width per sample. With both, the per-pixel mean event time of a clean DVS at 1280×720
-//! (the gate at 2 m, 4 px per sample) is within 62 µs (median) / 338 µs (p90) of a stream
-//! sampled every 0.28 px, against 51 / 235 µs at the previous 1 px per sample and 250 /
-//! 1081 µs at 4 px without the timing (`camera::tests::edge_timing`). The background speed is estimated from a coarse grid of background pixels
+//! (the gate at 2 m, 4 px per sample) is within 53 µs (median) / 181 µs (p90) of a stream
+//! sampled every 0.1 px, against 10 / 53 µs at 1 px per sample and 256 / 1083 µs at 4 px
+//! without the timing (`camera::tests::edge_timing`); coarser samples also miss some of the
+//! brightness excursions inside the tube (2.9 % fewer events than the reference at 4 px, 0.9 %
+//! at 1 px).
+//!
+//! The background speed is estimated from a coarse grid of background pixels
 //! (with their rendered depth) under the camera's own motion, the gates' from points on each
 //! ring under the relative motion. For the benchmark's gate at 2 m crossing at 4 m/s the
 //! ring moves fx·4/2 px/s: 486 px/s on the DAVIS346 preset (fx 243), 900 on VGA (fx 450),

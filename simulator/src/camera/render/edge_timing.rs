@@ -12,8 +12,16 @@
 //! - a gate moves little between samples, so `sd` is taken as linear in time: the silhouette
 //!   passes the pixel's centre at `f = sd₀/(sd₀ − sd₁)` of the interval;
 //! - sweeping the pixel's 1-px footprint takes `w = 1/|sd₁ − sd₀|` of it, so the change ramps
-//!   over `[f − w/2, f + w/2]`, moved inside [0, 1] (the whole interval once the silhouette
-//!   moved ≤ 1 px, as before this timing existed).
+//!   over `[f − w/2, f + w/2]`, shortened where that leaves the interval to the longest ramp
+//!   inside [0, 1] still centred on `f` (the samples are point samples: the pixel changed
+//!   within this interval, whatever its footprint did before and after). Keeping the centre
+//!   is what keeps the events' mean time right: shifting the ramp inside instead, as an
+//!   earlier version did (and spreading the change over the whole interval once the
+//!   silhouette moved ≤ 1 px), put an edge's events up to half an interval off. The
+//!   `edge_timing` tests measure it: with an evenly shaded tube (edges only), the per-pixel
+//!   mean event time against a stream sampled every 0.1 px is off by a median 47 µs at
+//!   346×260 with the default 1.2 px per sample (568 µs before) and 23 µs at 1280×720 with
+//!   4 px (54 µs before).
 //!
 //! `sd` is the straight-cylinder distance of [`super::ring_span`]'s one-step regime: where
 //! the ray crosses the ring plane at radial offset `e` from the centre circle, the ray passes
@@ -381,10 +389,10 @@ fn ramp(sd0: f32, sd1: f32, covered: bool) -> (f32, f32, bool) {
     let leaving = (sd0 <= 0.0) & (sd1 >= 0.0);
     let moved = sd0 - sd1;
     let valid = if covered { entering } else { leaving } & (moved != 0.0) & (moved.abs() < f32::INFINITY);
-    let f = sd0 / moved;
-    let w = (1.0 / moved.abs()).min(1.0);
-    let start = (f - 0.5 * w).max(0.0).min(1.0 - w);
-    let end = (start + w).min(1.0);
+    // Where the centre is crossed, and half the footprint's sweep, shortened to fit.
+    let f = (sd0 / moved).clamp(0.0, 1.0);
+    let half = (0.5 / moved.abs()).min(f).min(1.0 - f);
+    let (start, end) = (f - half, f + half);
     if valid { (start, end, true) } else { (0.0, 1.0, false) }
 }
 
@@ -470,17 +478,21 @@ mod tests {
     }
 
     #[test]
-    fn ramps_are_centred_on_the_crossing_and_one_pixel_of_motion_long() {
+    fn ramps_are_centred_on_the_crossing_and_at_most_one_pixel_of_motion_long() {
         // 4 px of motion, the centre crossed at a quarter of the interval.
         let (a, b, ok) = ramp(1.0, -3.0, true);
         assert!(ok && (a - 0.125).abs() < 1e-7 && (b - 0.375).abs() < 1e-7, "{a} {b}");
         // Leaving: the same geometry reversed.
         let (a, b, ok) = ramp(-1.0, 3.0, false);
         assert!(ok && (a - 0.125).abs() < 1e-7 && (b - 0.375).abs() < 1e-7, "{a} {b}");
-        // Crossed right at the start: the ramp is moved inside the interval.
-        assert_eq!(ramp(0.0, -4.0, true), (0.0, 0.25, true));
-        // At most 1 px of motion: the whole interval.
-        assert_eq!(ramp(0.3, -0.5, true), (0.0, 1.0, true));
+        // Near the interval's ends the ramp is shortened, still centred on the crossing.
+        assert_eq!(ramp(0.5, -3.5, true), (0.0, 0.25, true));
+        assert_eq!(ramp(0.0, -4.0, true), (0.0, 0.0, true));
+        let (a, b, ok) = ramp(-3.6, 0.4, false);
+        assert!(ok && (a - 0.8).abs() < 1e-6 && (b - 1.0).abs() < 1e-6, "{a} {b}");
+        // Less than 1 px of motion: as long as the interval allows around the crossing.
+        assert_eq!(ramp(0.3, -0.5, true), (0.0, 0.75, true));
+        assert_eq!(ramp(0.4, -0.4, true), (0.0, 1.0, true));
         // Distances that contradict the hit test, or cannot be formed, give no timing.
         assert_eq!(ramp(-1.0, -3.0, true), (0.0, 1.0, false));
         assert_eq!(ramp(1.0, -3.0, false), (0.0, 1.0, false));
