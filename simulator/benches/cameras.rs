@@ -13,7 +13,9 @@
 //! `CAMERAS_BENCH_PX_STEP` to change `render.max_px_per_step` (default 1 px of background
 //! motion per render sample; larger values render less often and blur the event timing), and
 //! `CAMERAS_BENCH_GATE_PX_STEP` to change `render.max_gate_px_per_step` (default 4 px of gate
-//! motion per sample, the silhouette timed within it; 1 renders as the previous version did).
+//! motion per sample, the silhouette timed within it; 1 renders as the previous version did)
+//! and `CAMERAS_BENCH_TUBE_FRACTION` to change `render.max_tube_fraction_per_step` (default
+//! 0.1 of the tube's apparent width per sample).
 
 #![allow(clippy::print_stdout)]
 
@@ -89,6 +91,9 @@ fn run(preset: &'static str, forward_m_s: f64, seconds: f64, scenario: &Scenario
     }
     if let Some(px) = std::env::var("CAMERAS_BENCH_GATE_PX_STEP").ok().and_then(|v| v.parse().ok()) {
         cfg.dvs.render.max_gate_px_per_step = px;
+    }
+    if let Some(f) = std::env::var("CAMERAS_BENCH_TUBE_FRACTION").ok().and_then(|v| v.parse().ok()) {
+        cfg.dvs.render.max_tube_fraction_per_step = f;
     }
     let mut sim = airborne(scenario);
     let mut suite = SensorSuite::new(&cfg, 1).expect("suite");

@@ -115,8 +115,29 @@
 //! apart, though, that *wake* was small: at 1280×720 hover ~35 k of ~107 k visits per
 //! incremental render were active pixels outside the changed spans, of which parking took
 //! ~7 k; the saved visits cost about what the per-chunk bit tests added (RTF_cpu at
-//! 1280×720 hover 0.65–0.75× with parking, 0.61–0.74× without: within the noise). The earlier estimate of 40 % wake visits had
-//! counted the whole-image visits of the background's full renders as active ones.
+//! 1280×720 hover 0.65–0.75× with parking, 0.61–0.74× without: within the noise). The
+//! earlier estimate of 40 % wake visits had counted the whole-image visits of the
+//! background's full renders as active ones.
+//!
+//! # The low-pass between samples: a known limitation
+//!
+//! Each sample's low-pass takes the new input from the interval's start (from its ramp's
+//! start where a silhouette swept the pixel): the input is held, not ramped. At the render
+//! rates the scheduler picks (samples 2–2.5 ms apart for the benchmark's gate, against a
+//! time constant of 0.53 ms at full intensity) that makes the realistic preset's events
+//! early. Against a stream of the same scene sampled every 0.1 px (the sweep of
+//! `camera::tests::edge_timing`, realistic preset without threshold mismatch and noise),
+//! the per-pixel mean event time is off by a median / p90 of 574 / 801 µs at 346×260 and
+//! 338 / 716 µs at 1280×720, on average 440 and 229 µs early; the clean preset's figures are
+//! 70 / 321 and 53 / 181 µs. Two remedies were measured and not adopted:
+//! - the filter's exact response to an input ramping from the previous sample's value
+//!   (`x₁ = x₀ + α·(u₁ − x₀) − β·(u₁ − u₀)`, `β = α/κ − (1 − α)`), which needs each pixel's
+//!   previous input as a fifth state array: medians 142 and 177 µs, but p90 539 and 950 µs
+//!   (worse at 1280×720), and the realistic visit 1.45 → 2.2 ns (`dvs_core`);
+//! - swept pixels stepping at their ramp's centre, with their events timed on the
+//!   exponential approach instead of a straight line: the silhouettes alone improve (346×260,
+//!   flat-lit tube: 340 / 742 → 124 / 299 µs), all pixels 574 / 801 → 422 / 743 µs at
+//!   346×260 and unchanged at 1280×720, for +12–30 % per realistic visit.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

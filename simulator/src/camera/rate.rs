@@ -17,6 +17,18 @@
 //! brightness excursions inside the tube (2.9 % fewer events than the reference at 4 px, 0.9 %
 //! at 1 px).
 //!
+//! The tube limit is what sets the rate at 346×260 (1.2 px per sample of a 12-px tube, 400
+//! samples per second for the benchmark's gate). Relaxing it trades event fidelity for speed
+//! (`CAMERAS_BENCH_TUBE_FRACTION` in the `cameras` bench; fidelity from the `edge_timing`
+//! sweep at 346×260, clean / realistic preset, against a stream sampled every 0.1 px):
+//!
+//! | `max_tube_fraction_per_step` | samples/s | RTF_cpu, hover | mean event time error, median / p90 | events vs reference |
+//! |---|---|---|---|---|
+//! | 0.1 (default) | 400 | 10.4–10.9× | 70 / 321 µs; 574 / 801 µs | −3.1 %; −0.9 % |
+//! | 0.2 | 200 | 12.5–14.9× | 184 / 1030 µs; 694 / 1445 µs | −5.6 %; −3.1 % |
+//!
+//! Past 0.2 the 200 Hz floor (`min_rate_hz`) binds. Either way the 20× target is not met.
+//!
 //! The background speed is estimated from a coarse grid of background pixels
 //! (with their rendered depth) under the camera's own motion, the gates' from points on each
 //! ring under the relative motion. For the benchmark's gate at 2 m crossing at 4 m/s the
