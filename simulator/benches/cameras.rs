@@ -2,7 +2,11 @@
 //! physics + autopilot + world + DVS + depth at the three DVS presets, with the gate 2 m
 //! ahead sliding across at 4 m/s (bouncing between ±2 m) in the default room, the vehicle
 //! hovering in offboard mode; then the same while flying forward at 1 m/s (the whole
-//! background moves, so every DVS sample is a full render).
+//! background moves, so every DVS sample is a full render). "Hovering" is a velocity-hold
+//! of zero that is still settling after the switch to offboard: the vehicle sinks by a few
+//! mm/s (5–6 mm/s during the default 1 s, 2 mm/s two seconds later), which is what
+//! re-renders the background rows near the camera (`background rows re-rendered` in the
+//! table).
 //!
 //! Run: `cargo bench -p neuronav-sim --bench cameras` (one core; prints a table). Set
 //! `CAMERAS_BENCH_SECONDS` to change the simulated duration of the hover rows (default 1;
