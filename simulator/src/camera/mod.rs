@@ -38,9 +38,10 @@
 //!   allows only 1.2 px, so the render rate barely drops there. (Since then each swept
 //!   pixel's ramp is centred on its crossing, at no cost in speed: 53 / 181 µs at 4 px against
 //!   a stream sampled every 0.1 px, [`rate`].)
-//! - The background cache is kept row by row ([`render::bg_cache`]): the hover's vertical
-//!   wobble (±5 mm/s) re-renders the floor below the camera more often than the far wall
-//!   and the ceiling (at 1280×720, 25 000 rows per second instead of 52 whole images).
+//! - The background cache is kept row by row ([`render::bg_cache`]): the hover's slow
+//!   vertical drift (the velocity hold still settling, 5–6 mm/s) re-renders the floor below
+//!   the camera more often than the far wall and the ceiling (at 1280×720, 25 000 rows per
+//!   second instead of 52 whole images).
 //! - Refractory-held crossings come out when the dead time ends, not at the next sample
 //!   ([`dvs`]), so event counts hardly depend on the render rate (hence the small changes
 //!   in the events column).
