@@ -132,10 +132,10 @@ impl Runner {
         let m = &cfg.mavlink;
         let ids = (m.system_id, m.component_id);
         let uid = 0x4E56_0000_0000_0000 | sim.scenario().seed;
-        let gcs = Link::bind("gcs", m.gcs.bind, m.gcs.remote, &m.streams, ids, uid)
+        let gcs = Link::bind("gcs", m.gcs.bind, m.gcs.remote, &[m.api.remote], &m.streams, ids, uid)
             .await
             .with_context(|| format!("binding the GCS link on {}", m.gcs.bind))?;
-        let api = Link::bind("api", m.api.bind, m.api.remote, &m.streams, ids, uid)
+        let api = Link::bind("api", m.api.bind, m.api.remote, &[m.gcs.remote], &m.streams, ids, uid)
             .await
             .with_context(|| format!("binding the API link on {}", m.api.bind))?;
         let handler = Handler::new(m.system_id, m.component_id, cfg.home.alt_amsl_m);

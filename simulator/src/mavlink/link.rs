@@ -24,6 +24,43 @@ const MAX_DATAGRAM: usize = 65_536;
 /// Most datagrams read in one turn of the loop.
 const MAX_DATAGRAMS_PER_POLL: usize = 512;
 
+/// Port-0 binds tried before giving up on one that no link sends to.
+const MAX_REBINDS: usize = 16;
+
+/// Whether a UDP socket bound to `local` receives what is sent to `to` on this host.
+pub(crate) fn receives(local: SocketAddr, to: SocketAddr) -> bool {
+    local.port() == to.port()
+        && (local.ip() == to.ip() || local.ip().is_unspecified() || to.ip().is_unspecified())
+}
+
+/// Binds `bind` to a socket whose address does not `clash` (see [`Link::bind`]); returns it
+/// and its address.
+pub(crate) async fn bind_apart(
+    name: &str,
+    bind: SocketAddr,
+    mut clashes: impl FnMut(SocketAddr) -> bool,
+) -> io::Result<(UdpSocket, SocketAddr)> {
+    let mut socket = UdpSocket::bind(bind).await?;
+    let mut local = socket.local_addr()?;
+    // Held while binding again, so that every try gets another port.
+    let mut held = Vec::new();
+    while clashes(local) {
+        let why = match (bind.port(), held.len()) {
+            (0, n) if n < MAX_REBINDS => None,
+            (0, _) => Some(format!("{MAX_REBINDS} binds of {bind} gave only ports a link sends to")),
+            _ => Some(format!("{local} is where a link sends")),
+        };
+        if let Some(why) = why {
+            return Err(io::Error::new(io::ErrorKind::InvalidInput, format!("MAVLink link {name}: {why}")));
+        }
+        warn!(link = name, %local, "the system picked a port a link sends to; binding again");
+        held.push(socket);
+        socket = UdpSocket::bind(bind).await?;
+        local = socket.local_addr()?;
+    }
+    Ok((socket, local))
+}
+
 /// Traffic figures of one link.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct LinkCounters {
@@ -55,17 +92,30 @@ pub struct Link {
 }
 
 impl Link {
-    /// Binds `bind` (port 0 picks a free port) and starts sending to `remote`.
+    /// Binds `bind` (port 0 picks a free port) and starts sending to `remote`. The socket is
+    /// never one that receives what is sent to `remote` or to any of `avoid` (the other
+    /// links' remotes): a link bound there would hear itself, and the client meant to
+    /// listen there could not bind. An explicit such `bind` is an error
+    /// ([`io::ErrorKind::InvalidInput`]); a port-0 bind the system gave such a port (one a
+    /// test harness had just freed, say) is bound again.
     pub async fn bind(
         name: &'static str,
         bind: SocketAddr,
         remote: SocketAddr,
+        avoid: &[SocketAddr],
         rates: &StreamRates,
         ids: (u8, u8),
         uid: u64,
     ) -> io::Result<Link> {
-        let socket = UdpSocket::bind(bind).await?;
-        let local = socket.local_addr()?;
+        let clashes =
+            |local: SocketAddr| std::iter::once(&remote).chain(avoid).any(|&to| receives(local, to));
+        let (socket, local) = bind_apart(name, bind, clashes).await.map_err(|e| match e.kind() {
+            io::ErrorKind::InvalidInput => io::Error::new(
+                e.kind(),
+                format!("{e}: the links send to {remote} and {avoid:?}, so it would hear itself"),
+            ),
+            _ => e,
+        })?;
         info!(link = name, %local, %remote, "MAVLink link listening");
         Ok(Link {
             name,
@@ -231,5 +281,84 @@ pub fn build_stream(s: Stream, snap: &Snapshot, origin: &Geodetic) -> MavMessage
         Stream::GpsRawInt => telemetry::gps_raw_int(snap, origin),
         Stream::HomePosition => telemetry::home_position(snap, origin),
         Stream::BatteryStatus => telemetry::battery_status(snap),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn addr(s: &str) -> SocketAddr {
+        s.parse().unwrap()
+    }
+
+    #[test]
+    fn a_socket_receives_what_is_sent_to_its_port_on_its_address_or_any() {
+        assert!(receives(addr("127.0.0.1:5000"), addr("127.0.0.1:5000")));
+        assert!(receives(addr("0.0.0.0:5000"), addr("127.0.0.1:5000")));
+        assert!(receives(addr("127.0.0.1:5000"), addr("0.0.0.0:5000")));
+        assert!(!receives(addr("127.0.0.1:5000"), addr("127.0.0.1:5001")));
+        assert!(!receives(addr("127.0.0.1:5000"), addr("10.0.0.1:5000")));
+    }
+
+    #[tokio::test(flavor = "current_thread")]
+    async fn a_port_zero_bind_the_system_gave_a_clashing_port_is_bound_again() {
+        // Refuse the first three ports the system picks, as if a link sent to each.
+        let mut refused = Vec::new();
+        let (socket, local) = bind_apart("test", addr("127.0.0.1:0"), |a| {
+            if refused.len() < 3 && !refused.contains(&a) {
+                refused.push(a);
+                true
+            } else {
+                refused.contains(&a)
+            }
+        })
+        .await
+        .unwrap();
+        assert_eq!(refused.len(), 3);
+        assert!(!refused.contains(&local), "{local} was refused");
+        assert_eq!(socket.local_addr().unwrap(), local);
+        // The refused sockets were let go: their ports can be bound again.
+        for a in refused {
+            std::net::UdpSocket::bind(a).unwrap_or_else(|e| panic!("{a} still held: {e}"));
+        }
+        // A system that only ever gives clashing ports: a clear error, not a loop.
+        let e = bind_apart("test", addr("127.0.0.1:0"), |_| true).await.unwrap_err();
+        assert_eq!(e.kind(), io::ErrorKind::InvalidInput);
+        assert!(e.to_string().contains("16 binds"), "{e}");
+    }
+
+    /// The checks of [`an_explicit_bind_where_a_link_sends_is_refused`] with the links bound at
+    /// `at`; `Err` only if `at` was taken meanwhile.
+    async fn explicit_binds(at: SocketAddr) -> io::Result<()> {
+        let rates = StreamRates::default();
+        let refused = |r: io::Result<Link>| match r {
+            Err(e) if e.kind() == io::ErrorKind::AddrInUse => Err(e),
+            Err(e) => Ok(e),
+            Ok(l) => panic!("bound at {}", l.local_addr()),
+        };
+        let e = refused(Link::bind("gcs", at, at, &[], &rates, (1, 1), 7).await)?;
+        assert_eq!(e.kind(), io::ErrorKind::InvalidInput);
+        assert!(e.to_string().contains("would hear itself"), "{e}");
+        // Where the other link sends, likewise; anywhere else is fine.
+        let elsewhere = addr("127.0.0.1:9");
+        let e = refused(Link::bind("api", at, elsewhere, &[at], &rates, (1, 1), 7).await)?;
+        assert!(e.to_string().contains(&at.to_string()), "{e}");
+        let link = Link::bind("api", at, elsewhere, &[], &rates, (1, 1), 7).await?;
+        assert_eq!(link.local_addr(), at);
+        Ok(())
+    }
+
+    #[tokio::test(flavor = "current_thread")]
+    async fn an_explicit_bind_where_a_link_sends_is_refused() {
+        // A free port, freed again for the links; another test may take it meanwhile: retry.
+        for attempt in 0.. {
+            let port = std::net::UdpSocket::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+            match explicit_binds(SocketAddr::from(([127, 0, 0, 1], port))).await {
+                Ok(()) => break,
+                Err(e) if attempt < 5 => eprintln!("port {port} taken meanwhile ({e}), again"),
+                Err(e) => panic!("{e}"),
+            }
+        }
     }
 }
