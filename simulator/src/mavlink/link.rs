@@ -28,14 +28,14 @@ const MAX_DATAGRAMS_PER_POLL: usize = 512;
 const MAX_REBINDS: usize = 16;
 
 /// Whether a UDP socket bound to `local` receives what is sent to `to` on this host.
-pub(crate) fn receives(local: SocketAddr, to: SocketAddr) -> bool {
+fn receives(local: SocketAddr, to: SocketAddr) -> bool {
     local.port() == to.port()
         && (local.ip() == to.ip() || local.ip().is_unspecified() || to.ip().is_unspecified())
 }
 
 /// Binds `bind` to a socket whose address does not `clash` (see [`Link::bind`]); returns it
 /// and its address.
-pub(crate) async fn bind_apart(
+async fn bind_apart(
     name: &str,
     bind: SocketAddr,
     mut clashes: impl FnMut(SocketAddr) -> bool,
