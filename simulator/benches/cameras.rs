@@ -5,8 +5,8 @@
 //! background moves, so every DVS sample is a full render). "Hovering" is a velocity-hold
 //! of zero that is still settling after the switch to offboard: the vehicle sinks by a few
 //! mm/s (5–6 mm/s during the default 1 s, 2 mm/s two seconds later), which is what
-//! re-renders the background rows near the camera (`background rows re-rendered` in the
-//! table).
+//! re-renders background rows (`background rows re-rendered` in the table): the floor below
+//! the camera first, and every row whose nearest surface is the far wall 6 m ahead at once.
 //!
 //! Run: `cargo bench -p neuronav-sim --bench cameras` (one core; prints a table). Set
 //! `CAMERAS_BENCH_SECONDS` to change the simulated duration of the hover rows (default 1;
@@ -19,7 +19,9 @@
 //! `CAMERAS_BENCH_GATE_PX_STEP` to change `render.max_gate_px_per_step` (default 4 px of gate
 //! motion per sample, the silhouette timed within it; 1 renders as the previous version did)
 //! and `CAMERAS_BENCH_TUBE_FRACTION` to change `render.max_tube_fraction_per_step` (default
-//! 0.1 of the tube's apparent width per sample).
+//! 0.1 of the tube's apparent width per sample), `CAMERAS_BENCH_BG_TOL` to change
+//! `render.bg_tolerance_px` (default 0.05 px of image motion before a cached background row
+//! is re-rendered).
 
 #![allow(clippy::print_stdout)]
 
@@ -98,6 +100,9 @@ fn run(preset: &'static str, forward_m_s: f64, seconds: f64, scenario: &Scenario
     }
     if let Some(f) = std::env::var("CAMERAS_BENCH_TUBE_FRACTION").ok().and_then(|v| v.parse().ok()) {
         cfg.dvs.render.max_tube_fraction_per_step = f;
+    }
+    if let Some(px) = std::env::var("CAMERAS_BENCH_BG_TOL").ok().and_then(|v| v.parse().ok()) {
+        cfg.dvs.render.bg_tolerance_px = px;
     }
     let mut sim = airborne(scenario);
     let mut suite = SensorSuite::new(&cfg, 1).expect("suite");

@@ -14,37 +14,40 @@
 //! per forward-flight row; gate 2 m ahead sliding at 4 m/s; realistic DVS preset; depth camera
 //! 320×240 at 30 Hz) on a 2-core x86-64 VM (AMD EPYC with AVX-512), portable build with the
 //! hot loops dispatched at run time ([`simd`]). `RTF` is simulated seconds per second of this
-//! thread's CPU time, the range of three runs (six for hd1280 hover) alternated with as many of
-//! the previous version (every render ≤ 1 px of any image motion apart, the background
-//! re-rendered whole) on the same machine:
+//! thread's CPU time. The figures are paired runs: this version and the previous one (the
+//! background cache's tolerance at 0.02 px instead of 0.05, [`render::bg_cache`]) at the same
+//! time, one per core, swapping cores, six pairs per hover row and four per forward row
+//! (the range, then the median):
 //!
-//! | preset   | motion    | RTF        | previous   | events / sim s (previous) | renders / s (previous) |
-//! |----------|-----------|------------|------------|---------------------------|------------------------|
-//! | davis346 | hover     | 10.4–10.9× | 9.6–10.4×  | 1.50 M (1.43 M)           | 400 (487)              |
-//! | vga640   | hover     | 3.4–3.9×   | 2.3–2.5×   | 5.13 M (5.11 M)           | 400 (901)              |
-//! | hd1280   | hover     | 0.66–0.93× | 0.40–0.48× | 18.8 M (19.0 M)           | 451 (1802)             |
-//! | davis346 | fwd 1 m/s | 2.2–2.3×   | 2.1–2.2×   | 3.39 M (3.25 M)           | 495 (580)              |
-//! | vga640   | fwd 1 m/s | 0.68–0.70× | 0.34–0.37× | 12.3 M (12.2 M)           | 510 (1075)             |
-//! | hd1280   | fwd 1 m/s | 0.14–0.15× | 0.05–0.06× | 41.0 M (41.1 M)           | 670 (2150)             |
+//! | preset   | motion    | RTF                 | previous            | events / sim s | renders / s |
+//! |----------|-----------|---------------------|---------------------|----------------|-------------|
+//! | davis346 | hover     | 11.4–11.9× (11.4×)  | 10.7–11.4× (10.9×)  | 1.50 M         | 400         |
+//! | vga640   | hover     | 3.7–4.1× (3.9×)     | 3.6–3.8× (3.7×)     | 5.12 M         | 400         |
+//! | hd1280   | hover     | 0.90–0.99× (0.91×)  | 0.79–0.89× (0.83×)  | 18.8 M         | 451         |
+//! | davis346 | fwd 1 m/s | 2.3–2.4×            | 2.0–2.3×            | 3.38 M         | 495         |
+//! | vga640   | fwd 1 m/s | 0.56–0.66×          | 0.55–0.61×          | 12.3 M         | 510         |
+//! | hd1280   | fwd 1 m/s | 0.13–0.14×          | 0.13–0.14×          | 41.0 M         | 670         |
 //!
-//! The targets of ≥ 20× at 346×260 and ≥ 1× at 1280×720 are not met (the median of the six
-//! hd1280 hover runs is 0.87×). What changed from the previous version:
+//! The machine is shared and has slow phases: run one after the other rather than paired,
+//! the same builds ranged over 7.6–10.9× (davis346 hover) and 0.62–0.92× (hd1280 hover)
+//! within a few minutes. The targets of ≥ 20× at 346×260 and ≥ 1× at 1280×720 are not met.
+//! How the renders are spaced and what that costs in event fidelity:
 //! - A gate's silhouette is timed within a sample ([`render::edge_timing`]), so renders may be
-//!   up to 4 px of gate motion apart instead of 1 px, but no more than 0.1 of the tube's
-//!   apparent width, because the shading across the tube is still interpolated linearly
-//!   ([`rate`]). At 1280×720 (tube 45 px) that is 4× fewer renders with event times about as
-//!   good as before (per-pixel mean event time within 62 µs median / 338 µs p90 of a stream
-//!   sampled every 0.28 px, against 51 / 235 µs at 1 px per sample); at 346×260 the 12 px tube
-//!   allows only 1.2 px, so the render rate barely drops there. (Since then each swept
-//!   pixel's ramp is centred on its crossing, at no cost in speed: 53 / 181 µs at 4 px against
-//!   a stream sampled every 0.1 px, [`rate`].)
-//! - The background cache is kept row by row ([`render::bg_cache`]): the hover's slow
-//!   vertical drift (the velocity hold still settling, 5–6 mm/s) re-renders the floor below
-//!   the camera more often than the far wall and the ceiling (at 1280×720, 25 000 rows per
-//!   second instead of 52 whole images).
+//!   up to 4 px of gate motion apart, but no more than 0.1 of the tube's apparent width,
+//!   because the shading across the tube is interpolated linearly ([`rate`]). At 1280×720
+//!   (tube 45 px) that is 4 px per sample, with per-pixel mean event times within 53 µs
+//!   (median) / 181 µs (p90) of a stream sampled every 0.1 px; at 346×260 the 12 px tube
+//!   allows only 1.2 px, so the tube sets the render rate there.
+//! - The background cache is kept row by row ([`render::bg_cache`]): a row is re-rendered
+//!   once the camera has moved it by 0.05 px. In the hover (the velocity hold still
+//!   settling, sinking by 5–6 mm/s) that is the floor below the camera now and then and,
+//!   every ~60 ms, every row whose nearest surface is the far wall: at 1280×720 9 900 rows
+//!   per second (24 300 at 0.02 px), and the DVS visits 132 k pixels per sample (167 k).
+//!   In slow motion the background's events are late by at most that tolerance of motion,
+//!   well under what sampling at 1 px of motion does to a fast-moving background (measured,
+//!   [`render::bg_cache`]).
 //! - Refractory-held crossings come out when the dead time ends, not at the next sample
-//!   ([`dvs`]), so event counts hardly depend on the render rate (hence the small changes
-//!   in the events column).
+//!   ([`dvs`]), so event counts hardly depend on the render rate.
 //!
 //! The work is spans of pixels end to end: [`render`] builds per-row candidate spans from the
 //! projected ring (1.14× the pixels the ring covers), casts them in a vectorised f32 loop
@@ -52,8 +55,11 @@
 //! changed and the still-settling pixels in a vectorised pass (~1.5 ns per visit in cache, ~4 ns
 //! in the pipeline) and handles only the crossing pixels in scalar code (~12 ns per event on a
 //! clean edge, ~30 ns with the realistic preset's refractory period); the batcher sorts ~4–7 ns
-//! per event; [`background`] costs ~5 ns per textured pixel. Profile at 1280×720 hover now
-//! (`perf`): DVS 45 %, hit loop 16 %, background rows 11 %, batcher 8 %, edge timing 7 %.
+//! per event; [`background`] costs ~5 ns per textured pixel. Profile at 1280×720 hover with
+//! the previous tolerance (`perf`, by source line): DVS 45 % (the event pass and refractory
+//! hold 18 %, the vectorised kernel and gain 20 %), hit loop 15 % (of which 10 % the write-back of the hits
+//! over the cached background, where the frame's and the cache's rows are first touched),
+//! batcher 9 % (mostly its scatter), background rows 9 %, edge timing 7 %.
 //! What is left is the amount of work per sample and per event, not overhead: ~74 000 ring
 //! pixels re-cast and re-visited at each of 451 samples per second (the tube's shading moves
 //! with it), and 18.8 M events per second. Tried and dropped: parking settling pixels in the

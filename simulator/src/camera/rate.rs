@@ -20,7 +20,8 @@
 //! The tube limit is what sets the rate at 346×260 (1.2 px per sample of a 12-px tube, 400
 //! samples per second for the benchmark's gate). Relaxing it trades event fidelity for speed
 //! (`CAMERAS_BENCH_TUBE_FRACTION` in the `cameras` bench; fidelity from the `edge_timing`
-//! sweep at 346×260, clean / realistic preset, against a stream sampled every 0.1 px):
+//! sweep at 346×260, clean / realistic preset, against a stream sampled every 0.1 px; RTF
+//! measured with the background cache's tolerance at its previous 0.02 px):
 //!
 //! | `max_tube_fraction_per_step` | samples/s | RTF_cpu, hover | mean event time error, median / p90 | events vs reference |
 //! |---|---|---|---|---|
@@ -59,7 +60,9 @@ pub struct RenderRateConfig {
     /// Largest motion of a gate's image between samples as a fraction of its tube's apparent
     /// width (default 0.1): the shading across the tube is interpolated linearly in between.
     pub max_tube_fraction_per_step: f64,
-    /// Image motion below which a row of the cached background is reused, px (default 0.02;
+    /// Image motion below which a row of the cached background is reused, px (default 0.05:
+    /// in slow motion the background's events come up to this much motion late, which is
+    /// still well under what sampling at `max_px_per_step` does to a fast-moving background;
     /// see `render::bg_cache`).
     pub bg_tolerance_px: f64,
     /// Also sample at every event-batch end, so each batch is released by the physics step
@@ -79,7 +82,7 @@ impl Default for RenderRateConfig {
             max_px_per_step: 1.0,
             max_gate_px_per_step: 4.0,
             max_tube_fraction_per_step: 0.1,
-            bg_tolerance_px: 0.02,
+            bg_tolerance_px: 0.05,
             sample_at_batch_end: false,
         }
     }

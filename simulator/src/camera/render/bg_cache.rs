@@ -7,6 +7,34 @@
 //! camera that drifts a little re-renders only its near rows (the floor below it) and keeps
 //! the far ones, instead of the whole image. Rows rendered together share their pose (an
 //! *epoch*); the bound is evaluated once per epoch and row, a few operations each.
+//!
+//! # The tolerance and event timing
+//!
+//! A row's change is taken to happen within the interval of the sample that re-renders it,
+//! so in slow motion its events come late, by up to the tolerance `δ` of image motion. That
+//! is measured against re-rendering every row at every sample (`camera::tests::bg_staleness`:
+//! a 2.4 px/s turn in the default room, clean DVS, samples 2.5 ms apart) and compared with
+//! what sampling does to a fast-moving background, whose log intensity is interpolated
+//! linearly over the `max_px_per_step` = 1 px of motion between samples (against samples
+//! 0.1 px apart). Per-pixel mean event time error, in px of image motion (mean / median /
+//! p90):
+//!
+//! | case | 346×260 | 1280×720 |
+//! |---|---|---|
+//! | slow, δ = 0.02 px (the previous default) | 0.009 / 0.008 / 0.018 | 0.006 / 0.006 / 0.018 |
+//! | slow, δ = 0.05 px (default) | 0.029 / 0.028 / 0.045 | 0.030 / 0.030 / 0.043 |
+//! | slow, δ = 0.2 px | 0.10 / 0.10 / 0.18 | 0.11 / 0.10 / 0.18 |
+//! | fast, 1 px per sample | 0.25 / 0.044 / 0.32 | 0.071 / 0.007 / 0.27 |
+//!
+//! At the default the staleness costs less than a third of the sampling's error in the mean
+//! and a sixth in the p90; only the fast case's median is smaller at 1280×720 (most pixels'
+//! log intensity is near-linear over a pixel of motion, a tenth far from it). Events are
+//! late, not lost (−1.3 % and −0.3 % at δ = 0.05 over the 1 s turn: its last partial step
+//! is never rendered). In the `cameras` bench's hover (the velocity hold still settling, sinking by
+//! a few mm/s) every row whose nearest surface is the far wall 6 m ahead goes stale at the
+//! same moment, and at 1280×720 the background rows re-rendered per simulated second went
+//! from 24 300 at δ = 0.02 px to 9 900, the DVS's pixel visits per sample from 167 k to
+//! 132 k.
 
 use nalgebra::{UnitQuaternion, Vector3};
 

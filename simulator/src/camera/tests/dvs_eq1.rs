@@ -368,11 +368,13 @@ fn refractory_pixels_match_a_plain_per_pixel_model_exactly() {
 /// A 300 ms run of the whole sensor suite at 346×260 with the realistic preset (room, gate
 /// sliding at 4 m/s; hovering, then drifting forward): the hash of every event batch,
 /// header and events, and the DVS counters. Pins the exact output of the optimised code. The
-/// constants were recorded when a swept pixel's ramp began to be centred on its silhouette
-/// crossing (`render::edge_timing`), which changed the stream on purpose; before, they had
-/// pinned it since the silhouettes began to be timed within a sample and refractory-held
-/// crossings to be reported when the dead time ends, and earlier through the round-3 rewrite
-/// of the span and event passes.
+/// constants were recorded when the background cache's default tolerance went from 0.02 to
+/// 0.05 px (`bg_staleness`; 38 fewer events, the far rows of the forward drift re-rendered
+/// less often), which changed the stream on purpose; before, they had pinned it since a
+/// swept pixel's ramp began to be centred on its silhouette crossing
+/// (`render::edge_timing`), since the silhouettes began to be timed within a sample and
+/// refractory-held crossings to be reported when the dead time ends, and earlier through
+/// the round-3 rewrite of the span and event passes.
 #[test]
 fn suite_event_stream_is_bit_identical_to_the_recorded_one() {
     use std::hash::{Hash, Hasher};
@@ -394,7 +396,7 @@ fn suite_event_stream_is_bit_identical_to_the_recorded_one() {
     // Not the pixels visited: they depend on the renderer's changed spans and the work-list
     // padding, not only on what the DVS computes.
     let got = (hasher.finish(), events, s.signal_events, s.noise_events, s.refractory_suppressed);
-    assert_eq!(got, (16_050_609_614_254_874_229, 589_746, 590_737, 313, 12_827));
+    assert_eq!(got, (1_197_642_800_322_348_363, 589_708, 590_722, 313, 12_828));
 }
 
 /// A frame of constant log intensity `l` whose pixels all change over fractions
