@@ -11,7 +11,7 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 
-use super::edge_timing::{mean_times, timing_errors};
+use super::edge_timing::pixel_errors;
 use super::hovering;
 use crate::camera::dvs::{DvsConfig, DvsEmulator, RawEvent};
 use crate::camera::model::CameraModel;
@@ -54,12 +54,10 @@ fn turn(cam: CameraModel, tol_px: f64, px_s: f64, interval_us: u64, duration_us:
 /// How far `events` put each pixel's mean event time from `reference`'s, in px of image
 /// motion at `px_s`: (mean, median, p90).
 fn errors_px(reference: &[RawEvent], events: &[RawEvent], px_s: f64) -> (f64, f64, f64) {
-    let (want, got) = (mean_times(reference), mean_times(events));
-    let e: Vec<u64> = got.iter().filter_map(|(k, &t)| want.get(k).map(|&w| t.abs_diff(w))).collect();
-    let mean_us = e.iter().sum::<u64>() as f64 / e.len().max(1) as f64;
-    let (median_us, p90_us) = timing_errors(reference, events);
-    let px = |us: f64| us * 1e-6 * px_s;
-    (px(mean_us), px(median_us as f64), px(p90_us as f64))
+    let e = pixel_errors(reference, events);
+    let px = |us: u64| us as f64 * 1e-6 * px_s;
+    let mean_us = e.iter().sum::<u64>() as f64 / e.len() as f64;
+    (mean_us * 1e-6 * px_s, px(e[e.len() / 2]), px(e[e.len() * 9 / 10]))
 }
 
 #[test]

@@ -138,7 +138,7 @@ fn sweep(cam: CameraModel, s: Sampling, flat: bool) -> (Vec<RawEvent>, u64) {
 /// The mean event time of each pixel and polarity, µs: where its change is centred (the
 /// first event's time also depends on how long the change is taken to last, which the
 /// reference's point sampling shortens).
-pub(super) fn mean_times(events: &[RawEvent]) -> HashMap<(u16, u16, bool), u64> {
+fn mean_times(events: &[RawEvent]) -> HashMap<(u16, u16, bool), u64> {
     let mut sums: HashMap<(u16, u16, bool), (u64, u64)> = HashMap::new();
     for e in events {
         let s = sums.entry((e.x, e.y, e.on)).or_default();
@@ -147,14 +147,20 @@ pub(super) fn mean_times(events: &[RawEvent]) -> HashMap<(u16, u16, bool), u64> 
     sums.into_iter().map(|(k, (sum, n))| (k, sum / n)).collect()
 }
 
-/// Median and p90 over the pixels of `reference`'s of how far `events` put each pixel's mean
-/// event time from the reference's, µs; at least 90 % of the reference's pixels must fire.
-pub(super) fn timing_errors(reference: &[RawEvent], events: &[RawEvent]) -> (u64, u64) {
+/// How far `events` put each pixel's mean event time from `reference`'s, µs, sorted, over
+/// the pixels of `reference`'s; at least 90 % of the reference's pixels must fire.
+pub(super) fn pixel_errors(reference: &[RawEvent], events: &[RawEvent]) -> Vec<u64> {
     let want = mean_times(reference);
     let got = mean_times(events);
     let mut e: Vec<u64> = got.iter().filter_map(|(k, &t)| want.get(k).map(|&w| t.abs_diff(w))).collect();
     e.sort_unstable();
     assert!(e.len() * 10 > want.len() * 9, "{} of {} pixels fire in both", e.len(), want.len());
+    e
+}
+
+/// Median and p90 of [`pixel_errors`], µs.
+fn timing_errors(reference: &[RawEvent], events: &[RawEvent]) -> (u64, u64) {
+    let e = pixel_errors(reference, events);
     (e[e.len() / 2], e[e.len() * 9 / 10])
 }
 
