@@ -103,7 +103,7 @@
 //! f32 state arrays per chunk (reading ahead did not help, so the cache lines are not what
 //! a visit waits for). A visit in short spans is still ~2× one in long spans: the kernel's
 //! latency per call and the firing branch, not memory; the event pass is the fired pixel's
-//! chain of two divisions and three conversions plus mispredicted loop exits (a two-phase
+//! chain of a division and three conversions plus mispredicted loop exits (a two-phase
 //! version that first computed every first crossing branch-free was slower and was dropped).
 //! The batcher's figures are in [`super::batch`].
 //!
@@ -706,6 +706,9 @@ struct Pixel<'a> {
     last_ev_us: &'a mut i64,
 }
 
+/// Most events one pixel gives in one sample interval.
+const MAX_CROSSINGS: u32 = 10_000;
+
 /// The event pass of pixel `g` (row-major; `x0` = its previous `l_mem`): emits the crossings
 /// of eq. (1) at times interpolated between fractions `ramp = (start, end)` of the interval,
 /// where its state moved from `x0` to its new value.
@@ -731,7 +734,6 @@ fn events(
     let on = diff > 0.0;
     let c = if on { px.c_on } else { px.c_off };
     let step = if on { c } else { -c };
-    let n = ((diff.abs() / c) as u32).min(10_000);
     let span = x1 - x0;
     // (g + ½)/w is at least ½/w away from an integer: the f64 product floors exactly.
     let y = ((g as f64 + 0.5) * iv.inv_width) as u32;
@@ -740,7 +742,16 @@ fn events(
     let mut last_us = *px.last_ev_us;
     let moved = span.abs() > 1e-12;
     let (ramp_start, ramp_len) = (ramp.0, ramp.1 - ramp.0);
-    for _ in 0..n {
+    // Crossings while the input is still at or past the next level: the kernel's predicate,
+    // so no crossing is left for the next sample and none is emitted past the input
+    // (`⌊|ΔL|/C⌋` in f32, which this replaced, is one off for about one jump in 10⁶). At most
+    // [`MAX_CROSSINGS`]: an infinite input would never stop.
+    for _ in 0..MAX_CROSSINGS {
+        let left = x1 - l_ref;
+        let crossing = if on { left >= c } else { -left >= c };
+        if !crossing {
+            break;
+        }
         let level = l_ref + step;
         let frac = if moved { ((level - x0) / span).clamp(0.0, 1.0) } else { 1.0 };
         // The whole interval (0, 1) leaves `frac` exactly as it is.

@@ -80,6 +80,47 @@ fn several_crossings_in_one_interval_are_spread_in_time() {
     }
 }
 
+/// Jumps where `⌊|ΔL|/C⌋` in f32 is one more or one less than the number of steps of `C` the
+/// reference can take with the input still at or past the next level (found by a search over
+/// 2·10⁷ random jumps; about 1 in 10⁶ is such a case): `(L_ref, L, C)` as f32 bits.
+const ROUNDING_JUMPS: [(u32, u32, u32); 8] = [
+    (0xbffd50c9, 0xc07c0544, 0x3e489498),
+    (0xbeffb95d, 0x3f42f319, 0x3e0f78cb),
+    (0xbfd26bd3, 0xc04130c7, 0x3dd890ea),
+    (0xc02b0546, 0xc085097b, 0x3e9815e6),
+    (0xc0135b54, 0xc078a509, 0x3de783ea),
+    (0xbf5826c9, 0xc0261d7a, 0x3e3352da),
+    (0xc037a1e5, 0xc087c64c, 0x3e6a71de),
+    (0xc014bf1e, 0xc08349a9, 0x3dd64428),
+];
+
+#[test]
+fn a_jump_gives_every_crossing_in_its_interval_and_none_past_the_input() {
+    for (l_ref, l, c) in
+        ROUNDING_JUMPS.map(|(a, b, c)| (f32::from_bits(a), f32::from_bits(b), f32::from_bits(c)))
+    {
+        // The steps of eq. (1) as the pixel takes them: the reference moves by ±C while the
+        // input is still at or past the next level.
+        let on = l > l_ref;
+        let (mut r, mut want) = (l_ref, 0);
+        while if on { l - r >= c } else { r - l >= c } {
+            r += if on { c } else { -c };
+            want += 1;
+        }
+        assert_ne!(want, ((l - l_ref).abs() / c) as usize, "a rounding case");
+        let cfg = DvsConfig { threshold_on: c as f64, threshold_off: c as f64, ..DvsConfig::clean() };
+        let mut dvs = DvsEmulator::new(cfg, 1, 1, 1);
+        let mut out = Vec::new();
+        dvs.process(0, &Frame::from_log(1, 1, vec![l_ref]), Changed::All, &mut out);
+        dvs.process(2000, &Frame::from_log(1, 1, vec![l]), Changed::All, &mut out);
+        assert_eq!(out.len(), want, "L_ref {l_ref}, L {l}, C {c}: events in the jump's interval");
+        assert!(out.iter().all(|e| e.on == on && e.t_us <= 2000));
+        // Nothing is left over for the next interval, at the same input.
+        dvs.process(4000, &Frame::from_log(1, 1, vec![l]), Changed::All, &mut out);
+        assert_eq!(out.len(), want, "L_ref {l_ref}, L {l}, C {c}: late events");
+    }
+}
+
 #[test]
 fn counts_scale_with_contrast_and_speed_as_eq1_predicts() {
     let swept = |contrast: f64, v: f64, dur_us: u64| {
@@ -313,7 +354,8 @@ fn plain_model(dvs: &DvsEmulator, frames: &[(u64, Frame)]) -> (Vec<RawEvent>, u6
             }
             let (c, on) = if diff > 0.0 { (c_on, true) } else { (c_off, false) };
             let span = x1 - x0;
-            for _ in 0..((diff.abs() / c) as u32).min(10_000) {
+            // While the input is still at or past the next level.
+            while if on { x1 - l_ref[i] >= c } else { l_ref[i] - x1 >= c } {
                 let level = l_ref[i] + if on { c } else { -c };
                 let frac = if span.abs() > 1e-12 { ((level - x0) / span).clamp(0.0, 1.0) } else { 1.0 };
                 let mut t = t0 + (frac as f64 * dt as f64 + 0.5) as i64 as u64;
