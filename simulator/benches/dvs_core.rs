@@ -9,6 +9,9 @@
 //!   array at 1 px per 1 ms sample, spans of 4 px per row around it; every sample is also
 //!   drained into 1 ms batches. Clean preset (10 events per crossed pixel) and realistic
 //!   (refractory: fewer). Figure: time per event, DVS + batcher.
+//! - `batch`: the batcher alone under the load of the `cameras` bench's hover rows: ~2900
+//!   events every 2 ms (346×260) and ~41 700 every 2.2 ms (1280×720), in pixel order with
+//!   scattered times, drained into 1 ms batches. Figure: time per event.
 //!
 //! Run: `cargo bench -p neuronav-sim --bench dvs_core` (prints the figures, then criterion's).
 
@@ -217,41 +220,62 @@ fn figures() {
         );
     }
     if "batch".contains(only.as_str()) || only.is_empty() {
-        let (ns, events) = (0..3).map(|_| batcher(2000)).min_by(|a, b| a.0.total_cmp(&b.0)).expect("runs");
-        println!(
-            "batch  2 ms samples, 1 ms batches: {:.2} ns per event ({:.0} events/sample)",
-            ns / events as f64,
-            events as f64 / 2000.0
-        );
+        // As the `cameras` bench's hover at 346×260 and at 1280×720 drives it.
+        for (name, load) in [("346x260", BatcherLoad::DAVIS346), ("1280x720", BatcherLoad::HD1280)] {
+            let samples = 32_000_000 / load.per_sample;
+            let (ns, events) =
+                (0..3).map(|_| batcher(load, samples)).min_by(|a, b| a.0.total_cmp(&b.0)).expect("runs");
+            println!(
+                "batch  {name:<9} {:.1} ms samples, 1 ms batches: {:.2} ns per event ({:.0} events/sample)",
+                load.dt_us as f64 * 1e-3,
+                ns / events as f64,
+                events as f64 / samples as f64
+            );
+        }
     }
     println!();
 }
 
-/// The batcher alone as the `cameras` bench drives it at 346×260: a sample every 2 ms
-/// brings ~2900 events spread over its interval in pixel (not time) order, then the complete
-/// batches (1 ms) are drained, so each drain completes two and later events stay pending.
+/// What a sample brings the batcher: `per_sample` events spread over its interval of `dt_us`
+/// in pixel (not time) order, on a `width`-pixel-wide sensor.
+#[derive(Debug, Clone, Copy)]
+struct BatcherLoad {
+    per_sample: u64,
+    dt_us: u64,
+    width: u16,
+    height: u16,
+}
+
+impl BatcherLoad {
+    /// The `cameras` bench's davis346 hover: ~2900 events every 2 ms (at most 2.5 ms).
+    const DAVIS346: BatcherLoad = BatcherLoad { per_sample: 2900, dt_us: 2000, width: 346, height: 260 };
+    /// Its hd1280 hover: 18.8 M events/s at 451 samples/s.
+    const HD1280: BatcherLoad = BatcherLoad { per_sample: 41_700, dt_us: 2217, width: 1280, height: 720 };
+}
+
+/// The batcher alone: a sample every `dt_us` brings its events, then the complete batches
+/// (1 ms) are drained, so each drain completes two or three and later events stay pending.
 /// Returns (CPU ns, events).
-fn batcher(samples: u64) -> (f64, u64) {
-    const PER_SAMPLE: u64 = 2900;
-    const DT_US: u64 = 2000;
-    let mut b = EventBatcher::new(346, 260, 1000, 0);
+fn batcher(load: BatcherLoad, samples: u64) -> (f64, u64) {
+    let BatcherLoad { per_sample, dt_us, width, height } = load;
+    let mut b = EventBatcher::new(width, height, 1000, 0);
     let mut out: EventBatches = Vec::new();
     let mut events = 0;
     // One sample's pattern, shifted in time per sample (the copy stands for the emulator's
     // pushes and is timed with the rest).
-    let raw: Vec<RawEvent> = (0..PER_SAMPLE)
+    let raw: Vec<RawEvent> = (0..per_sample)
         .map(|j| RawEvent {
-            t_us: (j * 2_654_435_761) % DT_US,
-            x: (j % 346) as u16,
-            y: (j / 346) as u16,
+            t_us: (j * 2_654_435_761) % dt_us,
+            x: (j % width as u64) as u16,
+            y: (j / width as u64 % height as u64) as u16,
             on: j % 3 == 0,
         })
         .collect();
     let c0 = cpu_ns();
     for k in 0..samples {
-        let t0 = k * DT_US + 700;
+        let t0 = k * dt_us + 700;
         b.pending_mut().extend(raw.iter().map(|e| RawEvent { t_us: e.t_us + t0, ..*e }));
-        b.drain_complete(t0 + DT_US, &mut out);
+        b.drain_complete(t0 + dt_us, &mut out);
         events += out.iter().map(|o| o.1.len() as u64).sum::<u64>();
         b.recycle(&mut out);
     }
