@@ -21,7 +21,8 @@
 //! and `CAMERAS_BENCH_TUBE_FRACTION` to change `render.max_tube_fraction_per_step` (default
 //! 0.1 of the tube's apparent width per sample), `CAMERAS_BENCH_BG_TOL` to change
 //! `render.bg_tolerance_px` (default 0.05 px of image motion before a cached background row
-//! is re-rendered).
+//! is re-rendered). `CAMERAS_BENCH_REPEAT=N` runs each row N times and prints the median run
+//! with the range of RTF_cpu: on a shared machine one run can be 30 % off.
 
 #![allow(clippy::print_stdout)]
 
@@ -87,6 +88,13 @@ struct Row {
     dvs_pixels: u64,
     bg_rows: u64,
     depth_frames: u64,
+}
+
+impl Row {
+    /// Simulated seconds per second of CPU time (per wall-clock second where that is not known).
+    fn rtf_cpu(&self) -> f64 {
+        self.sim_s / self.cpu_s.unwrap_or(self.total_s)
+    }
 }
 
 fn run(preset: &'static str, forward_m_s: f64, seconds: f64, scenario: &Scenario) -> Row {
@@ -177,6 +185,8 @@ fn main() {
         "depth"
     );
     let filter = std::env::var("CAMERAS_BENCH_FILTER").unwrap_or_default();
+    let repeat: usize =
+        std::env::var("CAMERAS_BENCH_REPEAT").ok().and_then(|s| s.parse().ok()).unwrap_or(1).max(1);
     for (forward, preset) in
         [0.0, 1.0].into_iter().flat_map(|f| ["davis346", "vga640", "hd1280"].map(|p| (f, p)))
     {
@@ -185,7 +195,11 @@ fn main() {
             continue;
         }
         // Forward flight re-renders every pixel at every sample: a fifth of the duration.
-        let r = &run(preset, forward, if forward > 0.0 { seconds / 5.0 } else { seconds }, &scenario);
+        let row_s = if forward > 0.0 { seconds / 5.0 } else { seconds };
+        let mut runs: Vec<Row> = (0..repeat).map(|_| run(preset, forward, row_s, &scenario)).collect();
+        runs.sort_by(|a, b| a.rtf_cpu().total_cmp(&b.rtf_cpu()));
+        // The median run (the lower one of an even count).
+        let r = &runs[(runs.len() - 1) / 2];
         println!(
             "{:<9} {:<10} {:>6.2} {:>8.3} {:>7.2}x {:>7.2}x {:>6.1}% {:>10} {:>9.3} {:>8.2} {:>11.0} {:>10} {:>6}",
             r.preset,
@@ -193,7 +207,7 @@ fn main() {
             r.sim_s,
             r.total_s,
             r.sim_s / r.total_s,
-            r.sim_s / r.cpu_s.unwrap_or(r.total_s),
+            r.rtf_cpu(),
             100.0 * r.physics_s / r.total_s,
             r.events,
             r.events as f64 / r.sim_s / 1e6,
@@ -209,6 +223,13 @@ fn main() {
             r.dvs_pixels as f64 / r.renders.max(1) as f64,
             r.bg_rows as f64 / r.sim_s
         );
+        if runs.len() > 1 {
+            let (lo, hi) = (runs[0].rtf_cpu(), runs[runs.len() - 1].rtf_cpu());
+            println!(
+                "          RTF_cpu over {} runs: {lo:.2}–{hi:.2}x (the row above is the median run)",
+                runs.len()
+            );
+        }
     }
     println!("\nRTF = simulated seconds per wall-clock second (one core), RTF_cpu = per second of this");
     println!("thread's CPU time (the same on an idle machine; lower wall RTF means it waited for a core);");
