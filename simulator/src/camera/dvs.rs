@@ -28,6 +28,11 @@
 //! time. This module is not a model of the bias generator, the arbiter's bandwidth limit or
 //! hot pixels.
 //!
+//! This file holds the pixel array's state and the passes of one sample; its submodules are
+//! the parameters and presets (`config`), the vectorised per-chunk update (`kernel`) and its
+//! low-pass gain (`gain`), the event pass of one pixel (`events`), the work lists' padding
+//! and active runs (`work`), and the noise (`noise`).
+//!
 //! # Work lists
 //!
 //! A sample visits the pixels the renderer reports changed plus the *active* ones: pixels
@@ -139,100 +144,24 @@
 //!   flat-lit tube: 340 / 742 → 124 / 299 µs), all pixels 574 / 801 → 422 / 743 µs at
 //!   346×260 and unchanged at 1280×720, for +12–30 % per realistic visit.
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal, Poisson};
-use serde::{Deserialize, Serialize};
+use rand_distr::{Distribution, Normal};
 
 use super::render::{Changed, Frame};
 use super::span::{self, Span};
 
+mod config;
+mod events;
 mod gain;
 mod kernel;
+mod noise;
+mod work;
 
-use kernel::{Chunk, Flags, LANES, LP_CONST, LP_INTENSITY, LP_OFF, Lowpass, TAIL_LANES, crosses};
-
-/// Parameters of the pixel model.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DvsConfig {
-    /// Mean ON threshold, ln units.
-    pub threshold_on: f64,
-    /// Mean OFF threshold, ln units.
-    pub threshold_off: f64,
-    /// Per-pixel standard deviation of both thresholds, ln units.
-    pub threshold_sigma: f64,
-    /// Dead time after an event, µs.
-    pub refractory_us: u32,
-    /// Shot-noise rate per pixel (ON + OFF), Hz, in the darkest pixels.
-    pub shot_noise_rate_hz: f64,
-    /// Leak (ON) event rate per pixel, Hz.
-    pub leak_rate_hz: f64,
-    /// Photoreceptor low-pass 3 dB cutoff, Hz; 0 = off.
-    pub lowpass_cutoff_hz: f64,
-    /// Scale the cutoff by the pixel's intensity (dim pixels are slower).
-    pub lowpass_intensity_dependent: bool,
-}
-
-/// Lower clip of per-pixel thresholds (v2e's).
-pub const THRESHOLD_MIN: f64 = 0.01;
-
-impl DvsConfig {
-    /// An ideal sensor: C = 0.2 everywhere, no dead time, no noise, no low-pass.
-    pub fn clean() -> Self {
-        DvsConfig {
-            threshold_on: 0.2,
-            threshold_off: 0.2,
-            threshold_sigma: 0.0,
-            refractory_us: 0,
-            shot_noise_rate_hz: 0.0,
-            leak_rate_hz: 0.0,
-            lowpass_cutoff_hz: 0.0,
-            lowpass_intensity_dependent: false,
-        }
-    }
-
-    /// v2e's command-line defaults: thresholds 0.2 ± 0.03, refractory 0.5 ms, low-pass
-    /// 300 Hz (intensity dependent), leak 0.01 Hz, shot noise 0.001 Hz per pixel — the values
-    /// v2e gives for a DAVIS in good lighting.
-    pub fn realistic() -> Self {
-        DvsConfig {
-            threshold_on: 0.2,
-            threshold_off: 0.2,
-            threshold_sigma: 0.03,
-            refractory_us: 500,
-            shot_noise_rate_hz: 0.001,
-            leak_rate_hz: 0.01,
-            lowpass_cutoff_hz: 300.0,
-            lowpass_intensity_dependent: true,
-        }
-    }
-
-    pub fn validate(&self) -> Result<(), String> {
-        let pos = |name: &str, v: f64| {
-            if v.is_finite() && v > 0.0 { Ok(()) } else { Err(format!("{name} must be > 0, got {v}")) }
-        };
-        let non_neg = |name: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(format!("{name} must be ≥ 0, got {v}")) }
-        };
-        pos("threshold_on", self.threshold_on)?;
-        pos("threshold_off", self.threshold_off)?;
-        non_neg("threshold_sigma", self.threshold_sigma)?;
-        non_neg("shot_noise_rate_hz", self.shot_noise_rate_hz)?;
-        non_neg("leak_rate_hz", self.leak_rate_hz)?;
-        non_neg("lowpass_cutoff_hz", self.lowpass_cutoff_hz)?;
-        if self.shot_noise_rate_hz > 1e4 || self.leak_rate_hz > 1e4 {
-            return Err("noise rates above 10 kHz per pixel are not a sensor".into());
-        }
-        Ok(())
-    }
-}
-
-impl Default for DvsConfig {
-    fn default() -> Self {
-        Self::realistic()
-    }
-}
+pub use config::{DvsConfig, THRESHOLD_MIN};
+use events::{EventCounts, Interval, Pixel, events};
+use kernel::{Chunk, Flags, LANES, LP_CONST, LP_INTENSITY, LP_OFF, Lowpass, TAIL_LANES};
+use work::{ActiveRun, whole_chunks};
 
 /// An event before batching: absolute time, µs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -284,29 +213,6 @@ pub struct DvsEmulator {
     t_last_us: Option<u64>,
     stats: DvsStats,
     fired: Fired,
-}
-
-/// What the event pass of one sample needs.
-#[derive(Debug, Clone, Copy)]
-struct Interval {
-    t0_us: u64,
-    dt_us: u64,
-    refractory_us: i64,
-    width: u32,
-    /// 1 / width, for the pixel's row without an integer division.
-    inv_width: f64,
-    /// `dt_us` as f64 (for the interpolation).
-    dt_f64: f64,
-    /// No low-pass: a pixel's input and state reach their new value at its ramp's end (with
-    /// a low-pass, the state does so at the interval's end).
-    lp_off: bool,
-}
-
-/// Counters of one event pass (kept in registers, added to [`DvsStats`] at its end).
-#[derive(Debug, Default)]
-struct EventCounts {
-    signal: u64,
-    suppressed: u64,
 }
 
 /// The state arrays of one span (all the same length), borrowed apart from the rest.
@@ -510,39 +416,6 @@ impl DvsEmulator {
         self.stats.refractory_suppressed += counts.suppressed;
         self.fired.clear();
     }
-
-    fn noise(&mut self, t0: u64, dt_us: u64, frame: &Frame, out: &mut Vec<RawEvent>) {
-        let n_px = self.l_ref.len() as f64;
-        let dt_s = dt_us as f64 * 1e-6;
-        for (rate, leak) in [(self.cfg.shot_noise_rate_hz, false), (self.cfg.leak_rate_hz, true)] {
-            let lambda = rate * n_px * dt_s;
-            if lambda <= 0.0 {
-                continue;
-            }
-            let count = Poisson::new(lambda).map(|p| p.sample(&mut self.rng) as u64).unwrap_or(0);
-            for _ in 0..count {
-                let i = self.rng.random_range(0..self.l_ref.len());
-                let t = t0 + self.rng.random_range(0..dt_us);
-                let on = leak || self.rng.random_bool(0.5);
-                if !leak {
-                    // v2e: shot noise is 25 % rarer in the brightest pixels than in the darkest.
-                    let bright = frame.log_i[i].exp().clamp(0.0, 1.0) as f64;
-                    if self.rng.random::<f64>() > 1.0 - 0.25 * bright {
-                        continue;
-                    }
-                }
-                let last = self.last_ev_us[i];
-                if (t as i64) - last < self.cfg.refractory_us as i64 && (t as i64) >= last {
-                    self.stats.refractory_suppressed += 1;
-                    continue;
-                }
-                self.last_ev_us[i] = last.max(t as i64);
-                self.stats.noise_events += 1;
-                let w = self.width as usize;
-                out.push(RawEvent { t_us: t, x: (i % w) as u16, y: (i / w) as u16, on });
-            }
-        }
-    }
 }
 
 super::simd::dispatch! {
@@ -627,181 +500,4 @@ fn chunk<const MODE: u8, const N: usize>(
         fired.push(((st.start as usize + base + j) as u32, old[j]));
     }
     Flags { unsettled: true, ..flags }
-}
-
-/// Copies the normalised `spans` to `out` with each span lengthened to a whole number of
-/// [`LANES`]-pixel chunks (merging it with the next when they then touch; the array's last
-/// span is clipped at `n`). The pixels added are quiescent, so visiting them changes
-/// nothing, and 16 vectorised lanes cost less than the scalar tail they replace.
-fn whole_chunks(spans: &[Span], n: u32, out: &mut Vec<Span>) {
-    let lanes = PAD_LANES as u32;
-    let rounded = |s: Span| Span::new(s.start, (s.start + s.len().div_ceil(PAD_LANES) as u32 * lanes).min(n));
-    out.clear();
-    for &s in spans {
-        match out.last_mut() {
-            Some(last) if s.start <= last.end => *last = rounded(Span::new(last.start, last.end.max(s.end))),
-            _ => out.push(rounded(s)),
-        }
-    }
-}
-
-/// Spans are padded to a multiple of this many pixels.
-const PAD_LANES: usize = TAIL_LANES;
-
-/// Quiescent pixels between two active runs of a span below which the runs are kept as one
-/// span (visiting a few quiescent pixels is cheaper than another span).
-const ACTIVE_GAP: usize = 32;
-
-/// The run of active chunks of a span being collected (span-relative pixels), appended to
-/// the active list when a gap of more than [`ACTIVE_GAP`] quiescent pixels follows it,
-/// trimmed to its first and last pixel that needs a visit (from the chunks' lane masks).
-#[derive(Debug, Default)]
-struct ActiveRun {
-    /// End of the run's last active chunk; `None`: no run yet.
-    hi: Option<usize>,
-    /// First and last + 1 pixel of the run that needs a visit (`first == usize::MAX`: none).
-    first: usize,
-    last: usize,
-}
-
-impl ActiveRun {
-    /// Adds the `n`-pixel chunk at `base` with flags `f` (chunks come in pixel order).
-    #[inline(always)]
-    fn add(&mut self, base: usize, n: usize, f: Flags, start: u32, active: &mut Vec<Span>) {
-        if !f.unsettled {
-            return;
-        }
-        match self.hi {
-            Some(hi) if base - hi <= ACTIVE_GAP => {}
-            _ => {
-                self.flush(start, active);
-                self.first = usize::MAX;
-            }
-        }
-        self.hi = Some(base + n);
-        if f.needs_visit != 0 {
-            if self.first == usize::MAX {
-                self.first = base + f.needs_visit.trailing_zeros() as usize;
-            }
-            self.last = base + (u32::BITS - f.needs_visit.leading_zeros()) as usize;
-        }
-    }
-
-    /// Appends the run (if any pixel of it needs a visit) to `active`.
-    #[inline(always)]
-    fn flush(&self, start: u32, active: &mut Vec<Span>) {
-        if self.hi.is_some() && self.first != usize::MAX {
-            span::push_merged(active, Span::new(start + self.first as u32, start + self.last as u32));
-        }
-    }
-}
-
-/// The state of one pixel that the event pass reads and moves.
-struct Pixel<'a> {
-    /// The new (low-passed) log intensity.
-    l_mem: f32,
-    l_ref: &'a mut f32,
-    c_on: f32,
-    c_off: f32,
-    last_ev_us: &'a mut i64,
-}
-
-/// Most events one pixel gives in one sample interval.
-const MAX_CROSSINGS: u32 = 10_000;
-
-/// The event pass of pixel `g` (row-major; `x0` = its previous `l_mem`): emits the crossings
-/// of eq. (1) at times interpolated between fractions `ramp = (start, end)` of the interval,
-/// where its state moved from `x0` to its new value.
-#[inline(always)]
-fn events(
-    px: Pixel<'_>,
-    g: u32,
-    x0: f32,
-    ramp: (f32, f32),
-    iv: &Interval,
-    counts: &mut EventCounts,
-    out: &mut Vec<RawEvent>,
-) {
-    let x1 = px.l_mem;
-    let diff = x1 - *px.l_ref;
-    if !crosses(diff, px.c_on, px.c_off) {
-        return;
-    }
-    // A pixel in its dead time until the interval's end was held back by [`chunk`] (every
-    // crossing of the interval would be refused).
-    debug_assert!((iv.t0_us + iv.dt_us) as i64 - *px.last_ev_us >= iv.refractory_us);
-    // Selects rather than branches: ON and OFF pixels alternate unpredictably.
-    let on = diff > 0.0;
-    let c = if on { px.c_on } else { px.c_off };
-    let step = if on { c } else { -c };
-    let span = x1 - x0;
-    // (g + ½)/w is at least ½/w away from an integer: the f64 product floors exactly.
-    let y = ((g as f64 + 0.5) * iv.inv_width) as u32;
-    let x = (g - y * iv.width) as u16;
-    let mut l_ref = *px.l_ref;
-    let mut last_us = *px.last_ev_us;
-    let moved = span.abs() > 1e-12;
-    let (ramp_start, ramp_len) = (ramp.0, ramp.1 - ramp.0);
-    // Crossings while the input is still at or past the next level: the kernel's predicate,
-    // so no crossing is left for the next sample and none is emitted past the input
-    // (`⌊|ΔL|/C⌋` in f32, which this replaced, is one off for about one jump in 10⁶). At most
-    // [`MAX_CROSSINGS`]: an infinite input would never stop.
-    for _ in 0..MAX_CROSSINGS {
-        let left = x1 - l_ref;
-        let crossing = if on { left >= c } else { -left >= c };
-        if !crossing {
-            break;
-        }
-        let level = l_ref + step;
-        let frac = if moved { ((level - x0) / span).clamp(0.0, 1.0) } else { 1.0 };
-        // The whole interval (0, 1) leaves `frac` exactly as it is.
-        let frac = ramp_start + frac * ramp_len;
-        // frac·dt ≥ 0, so adding ½ and truncating rounds to the nearest µs (through i64,
-        // the same value for these non-negative times and a single instruction on x86-64).
-        let mut t = iv.t0_us + (frac as f64 * iv.dt_f64 + 0.5) as i64 as u64;
-        if (t as i64) - last_us < iv.refractory_us {
-            // In the dead time: the crossing is reported when it ends, if that is within
-            // the interval (the state moves one way in an interval, so it is still past the
-            // level then); otherwise it waits for the next sample.
-            let ready_us = last_us + iv.refractory_us;
-            if ready_us > (iv.t0_us + iv.dt_us) as i64 {
-                counts.suppressed += 1;
-                break;
-            }
-            t = ready_us as u64;
-        }
-        last_us = t as i64;
-        l_ref = level;
-        counts.signal += 1;
-        out.push(RawEvent { t_us: t, x, y: y as u16, on });
-    }
-    *px.l_ref = l_ref;
-    *px.last_ev_us = last_us;
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn whole_chunks_cover_the_spans_with_whole_chunks_and_stay_normalised() {
-        let n = 100;
-        let spans =
-            [Span::new(0, 3), Span::new(10, 20), Span::new(40, 41), Span::new(60, 61), Span::new(90, 99)];
-        let mut out = Vec::new();
-        whole_chunks(&spans, n, &mut out);
-        assert_eq!(PAD_LANES, 8);
-        // 0..3 → 0..8; 10..20 → 10..26; 40..48; 60..68; 90..99 → clipped 90..100.
-        let want =
-            [Span::new(0, 8), Span::new(10, 26), Span::new(40, 48), Span::new(60, 68), Span::new(90, 100)];
-        assert_eq!(out, want);
-        let mut out2 = Vec::new();
-        whole_chunks(&[Span::new(0, 3), Span::new(5, 9), Span::new(17, 18)], n, &mut out2);
-        // 0..3 → 0..8 meets 5..9 → 0..9 → 0..16; 17..18 → 17..25 (not adjacent: 16 < 17).
-        assert_eq!(out2, [Span::new(0, 16), Span::new(17, 25)]);
-        assert!(span::is_normalized(&out));
-        for s in &spans {
-            assert!(out.iter().any(|o| o.start <= s.start && s.end <= o.end), "{s:?} covered");
-        }
-    }
 }
