@@ -19,19 +19,19 @@
 //! is a coin flip a branch would mispredict). An event that stays pending is looked at once
 //! per drain it survives (with the default sampling, once).
 //!
-//! Figures (`cargo bench -p neuronav-sim --bench dvs_core`, "batch" rows, the pushes
-//! included): 4.1 ns per event at 346×260's load (2 ms samples of ~2900 events, 1 ms
-//! batches; 4.1–5.0 on the shared 2-core VM), 4.3–4.9 ns at 1280×720's (2.2 ms samples of
-//! ~41 700 events), from 7.3–7.6 ns for the previous drain (one pass that wrote every event twice,
-//! converted for a due list and back down the pending list, then a scatter of the converted
-//! events and a conversion of every batch after the first) and ~19 ns for the batch-by-batch
-//! drain before that. In the `cameras` bench (davis346 hover, `perf`) the batcher is ~6 % of
-//! the profile, from 7.7–10 %; RTF_cpu best of 3 went from 9.6× to 10.0×. What is left is the
-//! counting sort itself: per event one counter increment in each of the counting and scatter
-//! passes, and the copies. At 1280×720 hover the batcher is ~11 % of the profile, more than half
-//! of it the scatter's stores into ~2200 slots. A two-digit radix sort (least significant digit
-//! first, ~√2200 places per scatter, so that the stores stay in L1) was tried and dropped: the
-//! extra pass cost more than the stores saved (7.0–10 ns per event at either load).
+//! Figures (`cargo bench -p neuronav-sim --bench dvs_core`, "batch" rows, the pushes included):
+//! 4.1 ns per event at 346×260's load (2 ms samples of ~2900 events, 1 ms batches; 4.1–5.0 on
+//! the shared 2-core VM), 4.3–4.9 ns at 1280×720's (2.2 ms samples of ~41 700 events), from
+//! 7.3–7.6 ns for the previous drain (one pass that wrote every event twice, converted for a
+//! due list and back down the pending list, then a scatter of the converted events and a
+//! conversion of every batch after the first) and ~19 ns for the batch-by-batch drain before
+//! that. In the `cameras` bench (davis346 hover, `perf`) the batcher is ~6 % of the profile,
+//! from 7.7–10 %; RTF_cpu best of 3 went from 9.6× to 10.0×. What is left is the counting sort
+//! itself: per event one counter increment in each of the counting and scatter passes, and the
+//! copies. At 1280×720 hover the batcher is ~11 % of the profile, more than half of it the
+//! scatter's stores into ~2200 slots. A two-digit radix sort (least significant digit first,
+//! ~√2200 places per scatter, so that the stores stay in L1) was tried and dropped: the extra
+//! pass cost more than the stores saved (7.0–10 ns per event at either load).
 
 use neuronav_protocol::events::{Event, EventBatchHeader, Polarity};
 
