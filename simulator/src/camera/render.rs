@@ -240,8 +240,22 @@ impl Renderer {
     /// Renders the scene from the camera pose `(pos_ned, q_cam_to_ned)`; true if every pixel
     /// was rendered afresh (see [`Self::output`]).
     pub fn render(&mut self, pose: &(Vector3<f64>, UnitQuaternion<f64>), scene: &Scene) -> bool {
-        // The background rows the camera has moved too far for; a full render when that is
-        // all of them (or too many poses are kept).
+        let full = self.refresh_background(pose, scene);
+        self.collect_gate_candidates(pose, scene);
+        if !full {
+            self.restore_background();
+        }
+        let timing = !self.depth_only && self.timing_on;
+        self.cast_gates(scene, timing);
+        self.collect_changed_spans(timing);
+        self.last_full = full;
+        full
+    }
+
+    /// Re-renders the background rows the camera has moved too far for into `bg` and the
+    /// frame (every row: a full render, when that is all of them or too many poses are kept);
+    /// returns whether it was a full render. `bg_spans` are then the rows' pixels.
+    fn refresh_background(&mut self, pose: &(Vector3<f64>, UnitQuaternion<f64>), scene: &Scene) -> bool {
         let f_px = self.model.intrinsics.fx.max(self.model.intrinsics.fy);
         let h = self.model.height;
         let stale = self.bg_cache.stale_rows(pose, f_px, self.bg_tolerance_px, &mut self.stale_rows);
@@ -277,7 +291,12 @@ impl Renderer {
             self.stats.incremental_renders += 1;
             self.stats.bg_rows += stale as u64;
         }
-        // Every gate's candidate spans first (`ring_spans`, gate g at `gate_ranges[g]`).
+        full
+    }
+
+    /// Every gate's candidate spans (`ring_spans`, gate g at `gate_ranges[g]`, their union in
+    /// `cur_spans`) and rays (`gate_rays`).
+    fn collect_gate_candidates(&mut self, pose: &(Vector3<f64>, UnitQuaternion<f64>), scene: &Scene) {
         let (o, q) = pose;
         let q_ned_to_cam = q.inverse();
         let light = q_ned_to_cam * scene.lighting.to_light_ned.into_inner();
@@ -297,35 +316,38 @@ impl Renderer {
             self.gate_ranges.push((start, self.ring_spans.len()));
             self.gate_rays.push(rays);
         }
-        // Outside the last render's spans the frame is the background. The first gate writes
-        // every pixel of its spans (hit or background), so only the rest of the last render's
-        // spans is copied back.
-        if !full {
-            let first = self.gate_ranges.first().map_or(&[][..], |&(a, b)| &self.ring_spans[a..b]);
-            difference_into(&self.prev_spans, first, &mut self.spare_spans);
-            for s in &self.spare_spans {
-                copy_run(&mut self.frame.log_i[s.range()], &self.bg.log_i[s.range()]);
-                copy_run(&mut self.frame.depth_m[s.range()], &self.bg.depth_m[s.range()]);
-            }
+    }
+
+    /// Outside the last render's spans the frame is the background. The first gate writes
+    /// every pixel of its spans (hit or background), so only the rest of the last render's
+    /// spans is copied back.
+    fn restore_background(&mut self) {
+        let first = self.gate_ranges.first().map_or(&[][..], |&(a, b)| &self.ring_spans[a..b]);
+        difference_into(&self.prev_spans, first, &mut self.spare_spans);
+        for s in &self.spare_spans {
+            copy_run(&mut self.frame.log_i[s.range()], &self.bg.log_i[s.range()]);
+            copy_run(&mut self.frame.depth_m[s.range()], &self.bg.depth_m[s.range()]);
         }
+    }
+
+    /// Ray-casts every gate's candidate spans into the frame, one row's spans at a time as
+    /// one stream of lanes (spans may cross rows in the every-pixel case: they are cut at row
+    /// ends); with `timing`, marks the silhouettes for [`edge_timing`].
+    fn cast_gates(&mut self, scene: &Scene, timing: bool) {
         let shade = GateShade::new(&scene.lighting);
         let w = self.model.width;
-        let timing = !self.depth_only && self.timing_on;
         if timing {
             self.edge_timing.begin(self.frame.depth_m.len());
         } else {
             self.edge_timing.reset(&mut self.frame);
         }
         for (g, &(a, b)) in self.gate_ranges.iter().enumerate() {
-            let rays = &self.gate_rays[g];
-            // One row's spans at a time, as one stream of lanes (spans may cross rows in the
-            // every-pixel case: they are cut at row ends).
             let mut row = RowCast {
                 frame: &mut self.frame,
                 bg: (g == 0).then_some(&self.bg),
                 bg_depth: &self.bg.depth_m,
                 timing: timing.then_some(&mut self.edge_timing),
-                rays,
+                rays: &self.gate_rays[g],
                 shade: &shade,
                 lanes: &mut self.row_lanes,
                 depth_only: self.depth_only,
@@ -352,6 +374,11 @@ impl Renderer {
                 self.stats.exact_rays += row.cast(row_y, cols) as u64;
             }
         }
+    }
+
+    /// The pixels this render changed (`changed_spans`): those a gate covers now or covered
+    /// last time, and the re-rendered background rows; with `timing`, the swept pixels' ramps.
+    fn collect_changed_spans(&mut self, timing: bool) {
         // Only the pixels a gate covers differ from the background: the candidates' misses at
         // both ends of each span (the conservative margin of `gate_spans`) are trimmed off, so
         // neither the DVS (which would find them unchanged) nor the next render's restoring
@@ -374,8 +401,6 @@ impl Renderer {
             self.stats.untimed_px += swept.untimed;
         }
         std::mem::swap(&mut self.prev_spans, &mut self.cur_spans);
-        self.last_full = full;
-        full
     }
 
     /// Appends one gate's candidate spans to `ring_spans`; returns its rays.
