@@ -64,8 +64,15 @@
 //! pixels re-cast and re-visited at each of 451 samples per second (the tube's shading moves
 //! with it), and 18.8 M events per second. Tried and dropped: parking settling pixels in the
 //! DVS until their input changes (exact up to rounding, but at 4 px per sample the wake is
-//! small: −3 to −7 % visits, no measurable gain). The micro-benchmarks `render_core`,
-//! `dvs_core` and `background_core` print the per-item figures.
+//! small: −3 to −7 % visits, no measurable gain). The events are the largest item: at
+//! 1280×720 hover ~34 000 pixels fire per sample with 1.22 events each (75 % exactly one; 21 %
+//! of the events are held to the end of a dead time), so an event pays nearly the whole
+//! per-pixel cost of the event pass, ~18 ns, about a third of the run time. Also tried and
+//! dropped there, each within the noise or slower: one reciprocal per firing pixel instead
+//! of a division per crossing, last-event times as 4-byte offsets from a moving epoch (it
+//! needs a second path for sample gaps over 2³¹ µs), a two-digit radix sort in the batcher
+//! ([`batch`]), and `codegen-units = 1`. The micro-benchmarks `render_core`, `dvs_core` and
+//! `background_core` print the per-item figures.
 
 pub mod background;
 pub mod batch;
