@@ -94,30 +94,50 @@ const ROUNDING_JUMPS: [(u32, u32, u32); 8] = [
     (0xc014bf1e, 0xc08349a9, 0x3dd64428),
 ];
 
+/// The steps of eq. (1) as a pixel takes them for a jump from `l_ref` to `l`: the reference
+/// moves by ±`c` while the input is still at or past the next level.
+fn steps_of_a_jump(l_ref: f32, l: f32, c: f32) -> usize {
+    let on = l > l_ref;
+    let (mut r, mut n) = (l_ref, 0);
+    while if on { l - r >= c } else { r - l >= c } {
+        r += if on { c } else { -c };
+        n += 1;
+    }
+    n
+}
+
+/// Asserts that a clean pixel with thresholds `c` jumping from `l_ref` to `l` in one 2 ms
+/// interval gives [`steps_of_a_jump`] events, in that interval, of the jump's polarity, at
+/// increasing times, and none left over for the next interval at the same input.
+fn assert_a_jump_gives_its_steps(l_ref: f32, l: f32, c: f32) {
+    let want = steps_of_a_jump(l_ref, l, c);
+    let cfg = DvsConfig { threshold_on: c as f64, threshold_off: c as f64, ..DvsConfig::clean() };
+    let mut dvs = DvsEmulator::new(cfg, 1, 1, 1);
+    let mut out = Vec::new();
+    dvs.process(0, &Frame::from_log(1, 1, vec![l_ref]), Changed::All, &mut out);
+    dvs.process(2000, &Frame::from_log(1, 1, vec![l]), Changed::All, &mut out);
+    assert_eq!(out.len(), want, "L_ref {l_ref}, L {l}, C {c}: events in the jump's interval");
+    assert!(out.iter().all(|e| e.on == (l > l_ref) && e.t_us <= 2000), "L_ref {l_ref}, L {l}, C {c}");
+    assert!(out.windows(2).all(|w| w[0].t_us <= w[1].t_us), "L_ref {l_ref}, L {l}, C {c}: in time order");
+    dvs.process(4000, &Frame::from_log(1, 1, vec![l]), Changed::All, &mut out);
+    assert_eq!(out.len(), want, "L_ref {l_ref}, L {l}, C {c}: late events");
+}
+
 #[test]
 fn a_jump_gives_every_crossing_in_its_interval_and_none_past_the_input() {
     for (l_ref, l, c) in
         ROUNDING_JUMPS.map(|(a, b, c)| (f32::from_bits(a), f32::from_bits(b), f32::from_bits(c)))
     {
-        // The steps of eq. (1) as the pixel takes them: the reference moves by ±C while the
-        // input is still at or past the next level.
-        let on = l > l_ref;
-        let (mut r, mut want) = (l_ref, 0);
-        while if on { l - r >= c } else { r - l >= c } {
-            r += if on { c } else { -c };
-            want += 1;
-        }
-        assert_ne!(want, ((l - l_ref).abs() / c) as usize, "a rounding case");
-        let cfg = DvsConfig { threshold_on: c as f64, threshold_off: c as f64, ..DvsConfig::clean() };
-        let mut dvs = DvsEmulator::new(cfg, 1, 1, 1);
-        let mut out = Vec::new();
-        dvs.process(0, &Frame::from_log(1, 1, vec![l_ref]), Changed::All, &mut out);
-        dvs.process(2000, &Frame::from_log(1, 1, vec![l]), Changed::All, &mut out);
-        assert_eq!(out.len(), want, "L_ref {l_ref}, L {l}, C {c}: events in the jump's interval");
-        assert!(out.iter().all(|e| e.on == on && e.t_us <= 2000));
-        // Nothing is left over for the next interval, at the same input.
-        dvs.process(4000, &Frame::from_log(1, 1, vec![l]), Changed::All, &mut out);
-        assert_eq!(out.len(), want, "L_ref {l_ref}, L {l}, C {c}: late events");
+        assert_ne!(steps_of_a_jump(l_ref, l, c), ((l - l_ref).abs() / c) as usize, "a rounding case");
+        assert_a_jump_gives_its_steps(l_ref, l, c);
+    }
+}
+
+proptest::proptest! {
+    /// Any jump (log intensities −6 … 2, thresholds 0.01 … 0.5): the same.
+    #[test]
+    fn any_jump_gives_its_steps_in_its_interval(l_ref in -6.0f32..2.0, l in -6.0f32..2.0, c in 0.01f32..0.5) {
+        assert_a_jump_gives_its_steps(l_ref, l, c);
     }
 }
 
