@@ -7,7 +7,8 @@
 //!   thread per stream with its own congestion policy (documented there), the status
 //!   queryable.
 //! - [`observer`]: the stepping side: runs the sensors, encodes, queues without waiting.
-//! - [`truth`]: the ground-truth message, gate bounding boxes in DVS pixels.
+//! - [`truth`]: the ground-truth message, gate bounding boxes in DVS pixels; `history`: the
+//!   vehicle's recent states, for the truth at a batch's end.
 //! - [`counters`]: drop and send counters, reported in health.
 //!
 //! It contains no sensor model and no physics: it only puts bytes that the pure cores and the
@@ -15,6 +16,7 @@
 
 pub mod config;
 pub mod counters;
+mod history;
 pub mod observer;
 pub mod session;
 pub mod truth;

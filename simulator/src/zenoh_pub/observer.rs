@@ -14,9 +14,9 @@ use neuronav_protocol::monitor::{Health, Truth};
 
 use super::config::ZenohConfig;
 use super::counters::{Counters, Stream};
+use super::history::VehicleHistory;
 use super::session::{StatusBoard, StreamSender};
 use super::truth::{empty_truth, fill_truth};
-use crate::camera::suite::interpolate;
 use crate::camera::{SensorError, SensorOutputs, SensorSuite, SensorsConfig};
 use crate::runner::StepObserver;
 use crate::scenario::Scenario;
@@ -43,7 +43,8 @@ pub struct SensorPublisher {
     status: Arc<StatusBoard>,
     truth: Truth,
     gates: Vec<Gate>,
-    prev: Option<(u64, VehicleState)>,
+    /// The steps since the last batch end, for the truth of the batches still to come.
+    history: VehicleHistory,
     health_period_us: u64,
     next_health_us: u64,
     next_status_us: u64,
@@ -60,7 +61,7 @@ impl SensorPublisher {
             status,
             truth: empty_truth(),
             gates: Vec::new(),
-            prev: None,
+            history: VehicleHistory::default(),
             health_period_us: (cfg.health_period_s * 1e6).round().max(1.0) as u64,
             next_health_us: 0,
             next_status_us: 0,
@@ -88,6 +89,7 @@ impl SensorPublisher {
         mode: impl FnOnce() -> String,
     ) {
         self.suite.step(t_us as f64 * 1e-6, state, world, &mut self.out);
+        self.history.push(t_us, state);
         let batches = std::mem::take(&mut self.out.event_batches);
         for (header, events) in &batches {
             let mut buf = self.tx.buffer(Stream::Dvs);
@@ -101,7 +103,10 @@ impl SensorPublisher {
                 }
                 Err(e) => self.encode_failed(Stream::Dvs, buf, &e),
             }
-            self.send_truth(header.t_end_us(), t_us, state, world, energy_j);
+            self.send_truth(header.t_end_us(), t_us, world, energy_j);
+        }
+        if let Some((header, _)) = batches.last() {
+            self.history.forget_before(header.t_end_us());
         }
         self.out.event_batches = batches;
         if let Some((header, depth_mm)) = &self.out.depth {
@@ -113,7 +118,6 @@ impl SensorPublisher {
                 Err(e) => self.encode_failed(Stream::Depth, buf, &e),
             }
         }
-        self.prev = Some((t_us, *state));
         if t_us >= self.next_status_us {
             self.status.update(t_us, &mode());
             self.next_status_us = t_us + STATUS_PERIOD_US;
@@ -132,16 +136,12 @@ impl SensorPublisher {
         self.tx.recycle(s, buf);
     }
 
-    /// Truth at the end of an event batch, `t_batch_us` (≤ `t_us`, the step's time): the
-    /// vehicle interpolated between the previous and this step, the gates placed exactly.
-    fn send_truth(&mut self, t_batch_us: u64, t_us: u64, state: &VehicleState, world: &World, energy_j: f64) {
+    /// Truth at the end of an event batch, `t_batch_us` (≤ `t_us`, the step's time, and
+    /// possibly several steps before it): the vehicle interpolated between the steps around
+    /// it, the gates placed exactly.
+    fn send_truth(&mut self, t_batch_us: u64, t_us: u64, world: &World, energy_j: f64) {
         let t = t_batch_us.min(t_us);
-        let vehicle = match self.prev {
-            Some((t0, s0)) if t0 < t_us && t < t_us => {
-                interpolate(&s0, state, (t - t0) as f64 / (t_us - t0) as f64)
-            }
-            _ => *state,
-        };
+        let vehicle = self.history.at(t).expect("this step is recorded");
         self.gates.clear();
         let t_s = t as f64 * 1e-6;
         self.gates.extend((0..world.gates().len()).filter_map(|i| world.gate_at(i, t_s)));
@@ -277,5 +277,38 @@ mod tests {
         assert_eq!(h[2].counters["dvs_queue_full"], 0);
         assert!(h[2].counters["sensor_events"] > 0);
         assert_eq!(status.status(&cfg.vehicle().unwrap()).mode, "test");
+    }
+
+    /// A render sample releases every batch that ended since the previous one, often several
+    /// physics steps after a batch's end: the truth still gives the vehicle at that end.
+    #[test]
+    fn truth_gives_the_vehicle_at_its_batch_end_however_late_the_batch_is_released() {
+        let cfg = ZenohConfig { truth_queue: 1024, ..ZenohConfig::default() };
+        let (tx, ends) = super::super::session::queues(&cfg, Arc::new(Counters::default()));
+        let suite = SensorSuite::new(&SensorsConfig::default(), 3).unwrap();
+        let mut p = SensorPublisher::new(suite, tx, Arc::new(StatusBoard::new_for_tests()), &cfg);
+        // A still gate far off: the render rate stays near its 200 Hz floor, samples ~5 ms
+        // (five steps) apart, while the vehicle flies East at 5 m/s.
+        let mut world =
+            World::new(&WorldConfig { gates: vec![GateConfig::at_depth(6.0)], ..WorldConfig::default() })
+                .unwrap();
+        let east_m_s = 5.0;
+        for k in 0..=200u64 {
+            let t_us = k * 1000;
+            world.advance_to(t_us as f64 * 1e-6);
+            let mut state =
+                VehicleState::at_rest(nalgebra::Vector3::new(0.0, east_m_s * t_us as f64 * 1e-6, -1.5));
+            state.vel_ned = nalgebra::Vector3::new(0.0, east_m_s, 0.0);
+            p.publish_step(t_us, &state, &world, 0.0, || "test".to_owned());
+        }
+        let truth: Vec<Truth> =
+            drain(&ends[Stream::Truth.index()].0).iter().map(|t| monitor::from_json(t).unwrap()).collect();
+        assert!(truth.len() >= 190, "a truth per batch: {}", truth.len());
+        for t in &truth {
+            let want_m = east_m_s * t.t_us as f64 * 1e-6;
+            let got_m = t.vehicle.pos_ned_m[1];
+            assert!((got_m - want_m).abs() < 1e-9, "truth at {} µs: East {got_m} m, want {want_m} m", t.t_us);
+        }
+        assert!(p.history.len() <= 8, "steps kept: {}", p.history.len());
     }
 }
