@@ -44,7 +44,12 @@ pub trait MonitorMessage: Serialize + DeserializeOwned {
     const TOPIC: Topic;
 }
 
-/// An axis-aligned box in image pixels; `x` to the right, `y` down, `min <= max`.
+/// An axis-aligned box in image pixels; `x` to the right, `y` down, `min <= max`. The
+/// coordinates are those of pixel areas: pixel `(col, row)` (an event's `(x, y)`) covers
+/// `[col, col + 1) × [row, row + 1)`, so the whole image is `(0, 0)`–`(width, height)` and the
+/// box of a set of pixels runs from their smallest index to their largest index + 1. (Camera
+/// intrinsics, as in the depth image, put pixel centres at integers instead: pixel
+/// `(col, row)`'s centre is `(col + 0.5, row + 0.5)` here.)
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BBoxPx {
     pub x_min: f64,

@@ -5,8 +5,9 @@
 //! cached [`background`] (floor and walls, with [`texture`]; [`ring`] is the exact ray–torus
 //! intersection, [`shade`] the tube's shading), [`span`] the runs of pixels a render changed,
 //! [`rate`] how often to render, [`dvs`] the event emulator of the paper's eq. (1), [`batch`]
-//! the time-ordered event batches, [`depth`] the depth sensor, [`suite`] all of it stepped
-//! along a simulation, [`config`] the `[sensors]` table. Publishing belongs to the shells.
+//! the time-ordered event batches, [`depth`] the depth sensor, [`bbox`] the gate boxes of the
+//! ground truth, [`suite`] all of it stepped along a simulation, [`config`] the `[sensors]`
+//! table. Publishing belongs to the shells.
 //!
 //! # Performance
 //!
@@ -76,6 +77,7 @@
 
 pub mod background;
 pub mod batch;
+pub mod bbox;
 pub mod config;
 pub mod depth;
 pub mod dvs;
@@ -93,10 +95,11 @@ pub mod texture;
 #[cfg(test)]
 mod tests;
 
+pub use bbox::gate_bbox_px;
 pub use config::{CameraPreset, CameraSpec, DvsCameraConfig, DvsPreset, DvsSpec, SensorsConfig};
 pub use depth::{DepthCamera, DepthConfig};
 pub use dvs::{DvsConfig, DvsEmulator, RawEvent};
 pub use model::{CameraModel, Intrinsics};
 pub use render::{Changed, Frame, Renderer};
 pub use scene::Scene;
-pub use suite::{SensorError, SensorOutputs, SensorSuite, gate_bbox_px};
+pub use suite::{SensorError, SensorOutputs, SensorSuite};

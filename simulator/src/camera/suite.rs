@@ -9,9 +9,7 @@
 //! a sample at every batch end to release each batch on time. When due, it also captures a depth image. Pure: no
 //! clock, no I/O; the same seed, config and inputs give the same outputs.
 
-use nalgebra::{UnitQuaternion, Vector3};
 use neuronav_protocol::depth::DepthImageHeader;
-use neuronav_protocol::monitor::BBoxPx;
 
 use super::batch::{EventBatcher, EventBatches};
 use super::config::SensorsConfig;
@@ -23,7 +21,6 @@ use super::render::{RenderStats, Renderer};
 use super::scene::Scene;
 use crate::vehicle::VehicleState;
 use crate::world::World;
-use crate::world::geometry::Torus;
 
 /// Why a sensor suite could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -291,45 +288,4 @@ fn camera_motion(model: &CameraModel, s: &VehicleState) -> CameraMotion {
         vel_ned: s.vel_ned + omega_ned.cross(&lever_ned),
         omega_cam: model.cam_to_frd().inverse() * s.omega_frd,
     }
-}
-
-/// The gate's bounding box in pixel coordinates of `model` seen from `pose`, projected from
-/// the ring's surface (180 steps around the ring × 16 around the tube, so the box is within
-/// a few hundredths of a pixel of the true silhouette's), clipped to the image; `None` when
-/// no part of the ring is in front of the camera and inside the image.
-pub fn gate_bbox_px(
-    model: &CameraModel,
-    pose: &(Vector3<f64>, UnitQuaternion<f64>),
-    torus: &Torus,
-) -> Option<BBoxPx> {
-    let to_cam = pose.1.inverse();
-    let c = to_cam * (torus.center_ned - pose.0);
-    let a = to_cam * torus.axis_ned.into_inner();
-    let e1 = a.cross(&Vector3::y()).try_normalize(1e-9).unwrap_or_else(|| a.cross(&Vector3::x()).normalize());
-    let e2 = a.cross(&e1);
-    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-    const RING_STEPS: usize = 180;
-    const TUBE_STEPS: usize = 16;
-    for s in 0..RING_STEPS {
-        let phi = std::f64::consts::TAU * s as f64 / RING_STEPS as f64;
-        let radial = e1 * phi.cos() + e2 * phi.sin();
-        let centre = c + radial * torus.major_radius_m;
-        for k in 0..TUBE_STEPS {
-            let psi = std::f64::consts::TAU * k as f64 / TUBE_STEPS as f64;
-            // Polygon vertices pushed out so the polygon contains the tube's circle.
-            let r = torus.minor_radius_m / (std::f64::consts::PI / TUBE_STEPS as f64).cos();
-            let p = centre + (radial * psi.cos() + a * psi.sin()) * r;
-            if p.z <= 1e-3 {
-                continue;
-            }
-            let Some((u, v)) = model.project_cam(&p) else { continue };
-            x0 = x0.min(u);
-            x1 = x1.max(u);
-            y0 = y0.min(v);
-            y1 = y1.max(v);
-        }
-    }
-    let (w, h) = (model.width as f64, model.height as f64);
-    let (x0, y0, x1, y1) = (x0.max(0.0), y0.max(0.0), x1.min(w), y1.min(h));
-    (x0 < x1 && y0 < y1).then_some(BBoxPx { x_min: x0, y_min: y0, x_max: x1, y_max: y1 })
 }

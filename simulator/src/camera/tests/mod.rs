@@ -1,5 +1,6 @@
 //! Behaviour tests of the camera cores against the geometry and eq. (1).
 
+mod bbox;
 mod bg_staleness;
 mod dvs_eq1;
 mod edge_timing;

@@ -3,6 +3,7 @@
 use nalgebra::Vector3;
 
 use super::{hovering, ring_scene};
+use crate::camera::bbox::gate_bbox_px;
 use crate::camera::model::CameraModel;
 use crate::camera::render::ring_span::{CHUNK_PX, RingRays, RowLanes};
 use crate::camera::render::{Changed, Frame, Renderer};
@@ -10,7 +11,6 @@ use crate::camera::ring::LocalTorus;
 use crate::camera::scene::{Lighting, Scene, SceneGate, Wall};
 use crate::camera::shade::GateShade;
 use crate::camera::span::{is_normalized, pixel_count};
-use crate::camera::suite::gate_bbox_px;
 use crate::world::geometry::Aabb;
 use crate::world::geometry::Torus;
 

@@ -5,8 +5,9 @@ use neuronav_protocol::depth::{DEPTH_INVALID, DepthImageView, encode_depth_image
 use neuronav_protocol::events::{EventBatchView, encode_event_batch};
 
 use super::hovering;
+use crate::camera::bbox::gate_bbox_px;
 use crate::camera::config::{DvsPreset, SensorsConfig};
-use crate::camera::suite::{SensorOutputs, SensorSuite, gate_bbox_px};
+use crate::camera::suite::{SensorOutputs, SensorSuite};
 use crate::world::{GateConfig, WallConfig, World, WorldConfig};
 
 fn world(speed_m_s: f64, depth_m: f64) -> World {
