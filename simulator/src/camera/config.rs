@@ -57,7 +57,9 @@ pub struct CameraSpec {
     pub height: Option<u32>,
     /// Override the horizontal field of view, degrees (square pixels, centred).
     pub hfov_deg: Option<f64>,
-    /// Full intrinsics; take precedence over `hfov_deg`.
+    /// Full intrinsics, px, as a calibration gives them (OpenCV: the centre of the top-left
+    /// pixel is `(0, 0)`, so a centred principal point is `((width − 1)/2, (height − 1)/2)`);
+    /// take precedence over `hfov_deg`.
     pub intrinsics: Option<Intrinsics>,
     /// Optical centre in the body frame FRD, m (default `[0, 0, 0]`).
     pub mount_offset_frd_m: [f64; 3],
@@ -78,7 +80,8 @@ impl CameraSpec {
         if !(hfov.is_finite() && hfov > 1.0 && hfov < 170.0) {
             return Err(format!("hfov_deg must be in (1, 170), got {hfov}"));
         }
-        let k = self.intrinsics.unwrap_or_else(|| Intrinsics::from_hfov(w, h, hfov));
+        let k =
+            self.intrinsics.map(Intrinsics::from_opencv).unwrap_or_else(|| Intrinsics::from_hfov(w, h, hfov));
         if !(k.fx.is_finite()
             && k.fx > 0.0
             && k.fy.is_finite()
@@ -252,6 +255,15 @@ mod tests {
         assert_eq!(c.dvs.render.max_px_per_step, 1.0, "the others keep their defaults");
         assert_eq!(SensorsConfig::preset("vga640_clean").unwrap().dvs.camera.preset, CameraPreset::Vga640);
         assert!(SensorsConfig::preset("vga641").is_none());
+    }
+
+    #[test]
+    fn configured_intrinsics_are_read_with_pixel_centres_at_integers() {
+        let text = "[dvs.camera]\nintrinsics = { fx = 243.0, fy = 243.0, cx = 172.5, cy = 129.5 }\n";
+        let m = SensorsConfig::from_toml_str(text).unwrap().dvs.camera.model().unwrap();
+        // A calibration's centred principal point is the image's centre.
+        assert_eq!((m.intrinsics.cx, m.intrinsics.cy), (173.0, 130.0));
+        assert_eq!(m.intrinsics.to_opencv(), Intrinsics { fx: 243.0, fy: 243.0, cx: 172.5, cy: 129.5 });
     }
 
     #[test]

@@ -104,8 +104,9 @@ pub struct DepthCamera {
 }
 
 impl DepthCamera {
-    /// `cfg` must have passed [`DepthConfig::validate`].
+    /// A depth camera for `cfg`, or why `cfg` is invalid ([`DepthConfig::validate`]).
     pub fn new(cfg: &DepthConfig, seed: u64) -> Result<Self, String> {
+        cfg.validate()?;
         let model = cfg.camera.model()?;
         let mut renderer = Renderer::new(model, cfg.bg_tolerance_px);
         renderer.set_depth_only(true);
@@ -137,6 +138,8 @@ impl DepthCamera {
         };
         self.noise.apply(self.seq, &self.renderer.frame().depth_m, &params, depth_mm);
         let m = self.renderer.model();
+        // The wire format puts pixel centres at integers (OpenCV).
+        let k = m.intrinsics.to_opencv();
         let q = pose.1.quaternion();
         let header = DepthImageHeader {
             width: m.width as u16,
@@ -144,10 +147,10 @@ impl DepthCamera {
             seq: self.seq,
             t_us,
             intrinsics: CameraIntrinsics {
-                fx: m.intrinsics.fx as f32,
-                fy: m.intrinsics.fy as f32,
-                cx: m.intrinsics.cx as f32,
-                cy: m.intrinsics.cy as f32,
+                fx: k.fx as f32,
+                fy: k.fy as f32,
+                cx: k.cx as f32,
+                cy: k.cy as f32,
             },
             pose: CameraPose {
                 pos_ned_m: [pose.0.x, pose.0.y, pose.0.z],
@@ -182,6 +185,58 @@ mod tests {
             floor_down_m: 1e3,
             ..Scene::default()
         }
+    }
+
+    #[test]
+    fn an_invalid_config_is_refused() {
+        // 65.535 m is the most a u16 of millimetres holds: a longer range would wrap.
+        let cfg = DepthConfig { range_max_m: 100.0, ..DepthConfig::default() };
+        assert!(DepthCamera::new(&cfg, 1).unwrap_err().contains("range"));
+        let cfg = DepthConfig { noise_k_per_m: f64::NAN, ..DepthConfig::default() };
+        assert!(DepthCamera::new(&cfg, 1).is_err());
+    }
+
+    /// Back-projecting the published pixels as the wire format says (pixel centres at
+    /// integer coordinates) puts a wall's vertical edge where it is: the first pixel on the
+    /// wall lands on it, the one before it off it.
+    #[test]
+    fn published_intrinsics_back_project_pixels_where_the_scene_is() {
+        let cfg = DepthConfig { noise_k_per_m: 0.0, dropout_prob: 0.0, ..DepthConfig::default() };
+        let mut cam = DepthCamera::new(&cfg, 2).unwrap();
+        let st = VehicleState::at_rest(Vector3::new(0.0, 0.0, -1.5));
+        let pose = cam.model().pose_in_world(&st);
+        let k = cam.model().intrinsics;
+        // The wall's left edge 4 m ahead, a quarter pixel left of a pixel's centre: column
+        // 170's ray (centre u = 170.5 in the renderer's coordinates) is the first to hit it.
+        let z = 4.0;
+        let edge_east_m = (170.25 - k.cx) / k.fx * z;
+        let scene = Scene {
+            walls: vec![Wall {
+                aabb: Aabb {
+                    // Thin, so that its side face (seen from the camera's left) is not in view.
+                    min_ned: Vector3::new(z, edge_east_m, -100.0),
+                    max_ned: Vector3::new(z + 1e-3, 100.0, 100.0),
+                },
+                texture_seed: 1,
+            }],
+            floor_down_m: 1e3,
+            ..Scene::default()
+        };
+        let mut img = Vec::new();
+        let h = cam.capture(0, &pose, &scene, &mut img);
+        let w = h.width as usize;
+        assert_eq!((h.intrinsics.cx, h.intrinsics.cy), (159.5, 119.5), "centred: ((w − 1)/2, (h − 1)/2)");
+        let row = &img[120 * w..121 * w];
+        let first = row.iter().position(|&d| d != DEPTH_INVALID).unwrap();
+        assert_eq!(first, 170);
+        let east_at = |col: usize| {
+            let p = h.intrinsics.unproject(col as f32, 120.0, z as f32);
+            let q = &h.pose.q_cam_to_ned_wxyz;
+            let r = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
+            (r * Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64)).y + h.pose.pos_ned_m[1]
+        };
+        let (on, off) = (east_at(first), east_at(first - 1));
+        assert!(off < edge_east_m && edge_east_m <= on, "edge at {edge_east_m} m: pixels at {off}, {on}");
     }
 
     #[test]

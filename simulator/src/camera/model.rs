@@ -2,7 +2,9 @@
 //!
 //! Frames: the optical frame is "RDF" (x right, y down, z forward, OpenCV); a point
 //! `(x, y, z)` with `z > 0` lands on pixel `u = fx·x/z + cx`, `v = fy·y/z + cy`, pixel
-//! centres at integer + 0.5 (pixel `(0, 0)` covers `u ∈ [0, 1)`). The mount places the
+//! centres at integer + 0.5 (pixel `(0, 0)` covers `u ∈ [0, 1)`). Calibration files, OpenCV
+//! and the wire format (`neuronav_protocol::depth`) put pixel centres at integers instead:
+//! [`Intrinsics::from_opencv`] and [`Intrinsics::to_opencv`] convert. The mount places the
 //! optical centre at `offset_frd_m` in the body frame and orients the camera by a rotation
 //! applied on top of the forward-looking default (optical axis = body forward, image right =
 //! body right). This module only does geometry; it knows nothing of pixels' contents.
@@ -27,6 +29,17 @@ impl Intrinsics {
     pub fn from_hfov(width: u32, height: u32, hfov_deg: f64) -> Self {
         let f = (width as f64 / 2.0) / (hfov_deg.to_radians() / 2.0).tan();
         Intrinsics { fx: f, fy: f, cx: width as f64 / 2.0, cy: height as f64 / 2.0 }
+    }
+
+    /// From intrinsics whose pixel centres are at integers (OpenCV, calibration files): the
+    /// principal point moves by half a pixel.
+    pub fn from_opencv(k: Intrinsics) -> Self {
+        Intrinsics { cx: k.cx + 0.5, cy: k.cy + 0.5, ..k }
+    }
+
+    /// The same camera with pixel centres at integers (OpenCV, the wire format).
+    pub fn to_opencv(&self) -> Intrinsics {
+        Intrinsics { cx: self.cx - 0.5, cy: self.cy - 0.5, ..*self }
     }
 }
 
