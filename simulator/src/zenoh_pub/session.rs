@@ -277,13 +277,14 @@ impl ZenohPublisher {
         info.insert("connect".to_owned(), cfg.connect.join(","));
         let status = Arc::new(StatusBoard::new(info));
         let (board, v) = (status.clone(), vehicle.clone());
+        let key = keys::status(&vehicle);
         let queryable = session
-            .declare_queryable(keys::status(&vehicle))
+            .declare_queryable(key.clone())
             .callback(move |q| {
                 let body = monitor::to_json(&board.status(&v));
-                if let Err(e) =
-                    q.reply(q.key_expr().clone(), body).encoding(Encoding::APPLICATION_JSON).wait()
-                {
+                // On its own key, not the query's: a wildcard query (`neuronav/*/status`)
+                // gets one reply per vehicle, each saying whose it is.
+                if let Err(e) = q.reply(key.clone(), body).encoding(Encoding::APPLICATION_JSON).wait() {
                     tracing::warn!(error = %e, "status reply failed");
                 }
             })

@@ -110,6 +110,13 @@ async fn every_stream_reaches_a_subscriber_and_status_answers() {
     assert_eq!(st.vehicle, v);
     assert_eq!((st.node.as_str(), st.mode.as_str(), st.t_us), ("sim", "running", 1_234_000));
     assert_eq!(st.info["listen"], format!("tcp/127.0.0.1:{port}"));
+    // A wildcard query gets the reply on the vehicle's own key.
+    let replies = sub_session.get("neuronav/*/status").timeout(Duration::from_secs(5)).await.unwrap();
+    let reply =
+        timeout(Duration::from_secs(6), replies.recv_async()).await.expect("no status reply").unwrap();
+    let sample = reply.result().unwrap();
+    assert_eq!(sample.key_expr().as_str(), keys::status(&v));
+    assert_eq!(keys::parse_key(sample.key_expr().as_str()).map(|(id, _)| id), Ok(v.clone()));
 
     let counters = publisher.counters();
     for s in Stream::ALL {
