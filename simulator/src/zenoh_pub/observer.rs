@@ -16,7 +16,7 @@ use super::config::ZenohConfig;
 use super::counters::{Counters, Stream};
 use super::history::VehicleHistory;
 use super::session::{StatusBoard, StreamSender};
-use super::truth::{empty_truth, fill_truth};
+use super::truth::{empty_truth, fill_truth, is_finite};
 use crate::camera::{SensorError, SensorOutputs, SensorSuite, SensorsConfig};
 use crate::runner::StepObserver;
 use crate::scenario::Scenario;
@@ -147,6 +147,13 @@ impl SensorPublisher {
         self.gates.extend((0..world.gates().len()).filter_map(|i| world.gate_at(i, t_s)));
         fill_truth(&mut self.truth, t, &vehicle, &self.gates, energy_j, self.suite.dvs_model());
         let mut buf = self.tx.buffer(Stream::Truth);
+        if !is_finite(&self.truth) {
+            let e = neuronav_protocol::ProtocolError::Json {
+                message_type: "Truth",
+                detail: "a number is not finite".into(),
+            };
+            return self.encode_failed(Stream::Truth, buf, &e);
+        }
         match serde_json::to_writer(&mut buf, &self.truth) {
             Ok(()) => {
                 self.tx.send(Stream::Truth, buf);
@@ -277,6 +284,34 @@ mod tests {
         assert_eq!(h[2].counters["dvs_queue_full"], 0);
         assert!(h[2].counters["sensor_events"] > 0);
         assert_eq!(status.status(&cfg.vehicle().unwrap()).mode, "test");
+    }
+
+    /// A vehicle state gone NaN (a diverged simulation) is not published as truth that no
+    /// subscriber could decode: it is counted as an encode error; the rest carries on.
+    #[test]
+    fn non_finite_truth_is_counted_and_not_sent() {
+        let cfg = ZenohConfig::default();
+        let counters = Arc::new(Counters::default());
+        let (tx, ends) = super::super::session::queues(&cfg, counters.clone());
+        let suite = SensorSuite::new(&SensorsConfig::default(), 3).unwrap();
+        let mut p = SensorPublisher::new(suite, tx, Arc::new(StatusBoard::new_for_tests()), &cfg);
+        let world =
+            World::new(&WorldConfig { gates: vec![GateConfig::at_depth(3.0)], ..WorldConfig::default() })
+                .unwrap();
+        for k in 0..=40u64 {
+            let mut state = VehicleState::at_rest(nalgebra::Vector3::new(0.0, 0.0, -1.5));
+            if k > 20 {
+                state.pos_ned.x = f64::NAN;
+            }
+            p.publish_step(k * 1000, &state, &world, 0.0, || "test".to_owned());
+        }
+        let truth = drain(&ends[Stream::Truth.index()].0);
+        assert!(!truth.is_empty());
+        for t in &truth {
+            let t: Truth = monitor::from_json(t).expect("every sent truth decodes");
+            assert!(t.t_us <= 21_000, "truth after the state went NaN: {}", t.t_us);
+        }
+        assert!(counters.stream(Stream::Truth).encode_errors.load(std::sync::atomic::Ordering::Relaxed) > 0);
     }
 
     /// A render sample releases every batch that ended since the previous one, often several
