@@ -202,10 +202,18 @@ mod tests {
     fn shipped_default_config_parses_and_matches_the_defaults() {
         let text = include_str!("../../deploy/neuronav-sim.toml");
         let cfg = RunConfig::from_toml_str(text).unwrap();
-        // The shipped file documents the [zenoh] section but leaves it commented out.
-        assert!(cfg.zenoh.is_none());
-        let expect = RunConfig::default();
+        // The shipped file publishes the sensors with the default Zenoh settings, every key
+        // written out.
+        let expect =
+            RunConfig { zenoh: Some(crate::zenoh_pub::ZenohConfig::default()), ..RunConfig::default() };
         assert_eq!(cfg, expect);
+        for line in toml::to_string(&crate::zenoh_pub::ZenohConfig::default()).unwrap().lines() {
+            let key = line.split(" = ").next().unwrap();
+            assert!(
+                text.lines().any(|l| l.starts_with(&format!("{key} = "))),
+                "{key} not in the shipped file"
+            );
+        }
     }
 
     #[test]

@@ -43,7 +43,8 @@ def test_shipped_default_config_is_accepted(tmp_path):
     cfg = REPO / "deploy" / "neuronav-sim.toml"
     proc = subprocess.Popen(
         [str(BINARY), "run", "--scenario", str(DEFAULT_SCENARIO), "--config", str(cfg),
-         "--gcs-port", "0", "--api-port", "0", "--gcs-remote", "127.0.0.1:9", "--api-remote", "127.0.0.1:9"],
+         "--gcs-port", "0", "--api-port", "0", "--gcs-remote", "127.0.0.1:9", "--api-remote", "127.0.0.1:9",
+         "--zenoh-listen", "tcp/127.0.0.1:0"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
     )
     try:
@@ -60,3 +61,4 @@ def test_shipped_default_config_is_accepted(tmp_path):
             proc.wait(timeout=TIMEOUT_S)
     assert proc.returncode == 0, out
     assert "stopped" in out
+    assert "zenoh session open" in out, "the shipped config publishes the sensors"

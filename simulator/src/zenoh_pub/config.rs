@@ -7,8 +7,8 @@
 //! |---|---|---|
 //! | `vehicle_id` | `"drone1"` | the `<vehicle>` chunk of every key, `neuronav/<vehicle>/...` |
 //! | `mode` | `"peer"` | `"peer"` (talk directly to other peers) or `"client"` (through a router) |
-//! | `listen` | `["tcp/127.0.0.1:7447"]` | endpoints this session listens on (loopback only) |
-//! | `connect` | `[]` | endpoints to connect to (peers retry forever) |
+//! | `listen` | `["tcp/127.0.0.1:7447"]` | endpoints this session listens on (loopback only); a client does not listen |
+//! | `connect` | `[]` | endpoints to connect to (peers retry forever); a client needs at least one (its router) |
 //! | `multicast_scouting` | `false` | multicast discovery; off so that nothing leaves loopback |
 //! | `health_period_s` | `1.0` | period of the health message, simulated seconds |
 //! | `dvs_queue` | `1024` | local queue of event batches (1.0 s of events at 1 ms batches) |
@@ -33,6 +33,8 @@ pub enum ZenohConfigError {
     Endpoint { field: &'static str, endpoint: String },
     #[error("zenoh: listen and connect are both empty; give at least one endpoint")]
     NoEndpoint,
+    #[error("zenoh: mode = \"client\" talks only through a router: give its endpoint in connect")]
+    ClientWithoutConnect,
     #[error("zenoh.{field} = {value}: must be in {min}..={max}")]
     OutOfRange { field: &'static str, value: f64, min: f64, max: f64 },
 }
@@ -112,6 +114,9 @@ impl ZenohConfig {
         if self.listen.is_empty() && self.connect.is_empty() {
             return Err(ZenohConfigError::NoEndpoint);
         }
+        if self.mode == ZenohMode::Client && self.connect.is_empty() {
+            return Err(ZenohConfigError::ClientWithoutConnect);
+        }
         if !(self.health_period_s.is_finite() && (0.01..=3600.0).contains(&self.health_period_s)) {
             return Err(ZenohConfigError::OutOfRange {
                 field: "health_period_s",
@@ -145,11 +150,20 @@ impl ZenohConfig {
     }
 
     /// The equivalent Zenoh configuration (JSON5 fragments inserted into Zenoh's defaults).
+    /// The endpoints the session listens on: `listen` for a peer, none for a client.
+    pub fn listen_endpoints(&self) -> &[String] {
+        match self.mode {
+            ZenohMode::Peer => &self.listen,
+            ZenohMode::Client => &[],
+        }
+    }
+
+    /// The Zenoh session config (mode, scouting, endpoints).
     pub fn to_zenoh(&self) -> Result<zenoh::Config, zenoh::Error> {
         let mut c = zenoh::Config::default();
         c.insert_json5("mode", &serde_json::to_string(self.mode.as_str())?)?;
         c.insert_json5("scouting/multicast/enabled", if self.multicast_scouting { "true" } else { "false" })?;
-        c.insert_json5("listen/endpoints", &serde_json::to_string(&self.listen)?)?;
+        c.insert_json5("listen/endpoints", &serde_json::to_string(self.listen_endpoints())?)?;
         c.insert_json5("connect/endpoints", &serde_json::to_string(&self.connect)?)?;
         Ok(c)
     }
@@ -186,5 +200,13 @@ mod tests {
             toml::from_str("listen = []\nconnect = [\"tcp/127.0.0.1:7000\"]\nmode = \"client\"").unwrap();
         ok.validate().unwrap();
         assert_eq!(ok.to_zenoh().unwrap().get_json("mode").unwrap(), "\"client\"");
+        // A client without a router to connect to could never publish; its default `listen`
+        // does not count (a client does not listen).
+        assert_eq!(bad("mode = \"client\""), ZenohConfigError::ClientWithoutConnect);
+        let client: ZenohConfig =
+            toml::from_str("mode = \"client\"\nconnect = [\"tcp/10.0.0.2:7447\"]").unwrap();
+        client.validate().unwrap();
+        assert!(client.listen_endpoints().is_empty());
+        assert_eq!(client.to_zenoh().unwrap().get_json("listen/endpoints").unwrap(), "[]");
     }
 }

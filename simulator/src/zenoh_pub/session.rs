@@ -273,7 +273,7 @@ impl ZenohPublisher {
 
         let mut info = BTreeMap::new();
         info.insert("zid".to_owned(), session.zid().to_string());
-        info.insert("listen".to_owned(), cfg.listen.join(","));
+        info.insert("listen".to_owned(), cfg.listen_endpoints().join(","));
         info.insert("connect".to_owned(), cfg.connect.join(","));
         let status = Arc::new(StatusBoard::new(info));
         let (board, v) = (status.clone(), vehicle.clone());
@@ -290,7 +290,7 @@ impl ZenohPublisher {
             })
             .await
             .map_err(zerr("declaring the status queryable"))?;
-        tracing::info!(vehicle = %vehicle, zid = %session.zid(), listen = ?cfg.listen, connect = ?cfg.connect, "zenoh session open");
+        tracing::info!(vehicle = %vehicle, zid = %session.zid(), listen = ?cfg.listen_endpoints(), connect = ?cfg.connect, "zenoh session open");
         Ok((
             ZenohPublisher { session, vehicle, threads, queryable: Some(queryable), counters, status },
             sender,
