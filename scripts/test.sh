@@ -12,6 +12,9 @@ echo "== build (release profile: one build serves tests, binaries and benches)"
 cargo build --release --workspace --all-targets --locked
 
 echo "== cargo test"
+# Property tests draw their cases from a fixed seed, so that a run is reproducible (set
+# PROPTEST_RNG_SEED to explore other cases; failures are also kept in proptest-regressions/).
+export PROPTEST_RNG_SEED="${PROPTEST_RNG_SEED:-2718281828}"
 cargo test --release --workspace --locked
 
 echo "== fuzz target builds"

@@ -191,12 +191,17 @@ async fn sensors_truth_and_health_arrive_and_decode() {
     assert!(seen.events > 0);
 
     // Health carries the drop counters; nothing was dropped on loopback at this rate... or
-    // if it was, it was counted: sent + dropped covers every batch the sensors released.
+    // if it was, it was counted.
     let h = seen.health.last().unwrap();
     for name in ["dvs_sent", "dvs_queue_full", "depth_queue_full", "truth_queue_full", "dvs_encode_errors"] {
         assert!(h.counters.contains_key(name), "health lacks {name}: {:?}", h.counters);
     }
     assert!(h.counters["dvs_sent"] > 0 && h.counters["sensor_batches"] > 0);
+    // Each released batch is sent, dropped and counted, or still queued (at most the
+    // queue's 1024 plus the one being put).
+    let (sent, dropped, released) =
+        (h.counters["dvs_sent"], h.counters["dvs_queue_full"], h.counters["sensor_batches"]);
+    assert!(sent + dropped <= released && released - (sent + dropped) <= 1025, "{:?}", h.counters);
     assert_eq!(h.counters["dvs_encode_errors"] + h.counters["depth_encode_errors"], 0);
 
     // The status queryable answers.

@@ -165,6 +165,73 @@ fn counts_scale_with_contrast_and_speed_as_eq1_predicts() {
     assert!((per_px / 10.0 - 1.0).abs() < 0.12, "with mismatch: {per_px} events/px, ΔL/C = 10");
 }
 
+/// Threshold mismatch: `C_on` and `C_off` are drawn per pixel, independently, from
+/// N(C, σ_C) clipped at [`THRESHOLD_MIN`], reproducibly from the seed; and every pixel fires
+/// by its own thresholds.
+#[test]
+fn thresholds_are_drawn_per_pixel_and_each_pixel_fires_by_its_own() {
+    use crate::camera::dvs::THRESHOLD_MIN;
+    let (w, h) = (128u32, 128u32);
+    let n = (w * h) as f64;
+    let cfg = DvsConfig { threshold_sigma: 0.03, ..DvsConfig::clean() };
+    let dvs = DvsEmulator::new(cfg, w, h, 21);
+    let all = |d: &DvsEmulator| -> Vec<(f64, f64)> {
+        (0..h)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .map(|(x, y)| d.thresholds(x, y))
+            .map(|(a, b)| (a as f64, b as f64))
+            .collect()
+    };
+    let c = all(&dvs);
+    let mean = |f: &dyn Fn(&(f64, f64)) -> f64| c.iter().map(f).sum::<f64>() / n;
+    let (m_on, m_off) = (mean(&|p| p.0), mean(&|p| p.1));
+    let sd_on = mean(&|p| (p.0 - m_on).powi(2)).sqrt();
+    let sd_off = mean(&|p| (p.1 - m_off).powi(2)).sqrt();
+    let r = mean(&|p| (p.0 - m_on) * (p.1 - m_off)) / (sd_on * sd_off);
+    // σ/√n = 2.3e-4 for the means; the sd's relative error is ~1/√(2n) = 0.6 %.
+    assert!((m_on - 0.2).abs() < 1e-3 && (m_off - 0.2).abs() < 1e-3, "means {m_on}, {m_off}");
+    assert!((sd_on / 0.03 - 1.0).abs() < 0.03 && (sd_off / 0.03 - 1.0).abs() < 0.03, "sd {sd_on}, {sd_off}");
+    assert!(r.abs() < 0.03, "C_on and C_off drawn independently: r = {r}");
+    assert_eq!(all(&DvsEmulator::new(cfg, w, h, 21)), c, "same seed, same thresholds");
+    assert_ne!(all(&DvsEmulator::new(cfg, w, h, 22)), c, "another seed, other thresholds");
+    // A wide spread is clipped, not reflected: P(N(0.2, 0.1) < 0.01) = 2.9 %.
+    let wide = all(&DvsEmulator::new(DvsConfig { threshold_sigma: 0.1, ..cfg }, w, h, 3));
+    let clipped = wide.iter().filter(|p| p.0 == THRESHOLD_MIN as f32 as f64).count() as f64 / n;
+    assert!(wide.iter().all(|p| p.0 >= THRESHOLD_MIN as f32 as f64 && p.1 >= THRESHOLD_MIN as f32 as f64));
+    assert!((clipped - 0.029).abs() < 0.006, "clipped fraction {clipped}");
+
+    // One jump of ΔL = 1.3 everywhere (up on even columns, down on odd ones): each pixel
+    // gives as many events as its own threshold fits, stepping its reference as eq. (1) does.
+    let mut dvs = DvsEmulator::new(
+        DvsConfig { threshold_sigma: 0.03, refractory_us: 0, ..DvsConfig::clean() },
+        w,
+        h,
+        21,
+    );
+    let base = Frame::from_log(w, h, vec![-1.0; (w * h) as usize]);
+    let jump = Frame::from_log(w, h, (0..w * h).map(|i| if i % 2 == 0 { 0.3 } else { -2.3 }).collect());
+    let mut out = Vec::new();
+    dvs.process(0, &base, Changed::All, &mut out);
+    dvs.process(1000, &jump, Changed::All, &mut out);
+    let mut got = vec![0u32; (w * h) as usize];
+    for e in &out {
+        assert_eq!(e.on, e.x % 2 == 0, "{e:?}");
+        got[(e.y as u32 * w + e.x as u32) as usize] += 1;
+    }
+    for (i, &g) in got.iter().enumerate() {
+        let (x, y) = (i as u32 % w, i as u32 / w);
+        let (c_on, c_off) = dvs.thresholds(x, y);
+        let (on, target) = (x % 2 == 0, jump.log_i[i]);
+        let (step, c) = if on { (c_on, c_on) } else { (-c_off, c_off) };
+        let (mut l_ref, mut want) = (-1.0f32, 0);
+        while (if on { target - l_ref } else { l_ref - target }) >= c {
+            l_ref += step;
+            want += 1;
+        }
+        assert_eq!(g, want, "pixel ({x}, {y}), C = ({c_on}, {c_off})");
+    }
+}
+
 #[test]
 fn static_input_clean_is_silent_realistic_is_noise_at_the_configured_rate() {
     let frame = Frame::from_log(W, H, (0..W * H).map(|i| -2.0 + (i % 7) as f32 * 0.1).collect());
@@ -194,6 +261,32 @@ fn static_input_clean_is_silent_realistic_is_noise_at_the_configured_rate() {
         *per_px.entry((w[0].x, w[0].y)).or_insert(0) += 1;
     }
     assert!(per_px.len() as u32 > W * H * 9 / 10, "noise spread over the array");
+}
+
+/// Shot noise is a quarter rarer in bright pixels than in dark ones (v2e's intensity
+/// factor `1 − 0.25·I`), and balanced between ON and OFF.
+#[test]
+fn shot_noise_is_rarer_in_bright_pixels() {
+    // Left half dark (I = e⁻⁴: factor 0.995), right half bright (I = 1: factor 0.75).
+    let frame = Frame::from_log(W, H, (0..W * H).map(|i| if i % W < W / 2 { -4.0 } else { 0.0 }).collect());
+    let cfg = DvsConfig { shot_noise_rate_hz: 40.0, refractory_us: 0, ..DvsConfig::clean() };
+    let mut dvs = DvsEmulator::new(cfg, W, H, 17);
+    let mut out = Vec::new();
+    let dur_s = 20u64;
+    for k in 0..=dur_s * 1000 {
+        dvs.process(k * 1000, &frame, Changed::Spans(&[]), &mut out);
+    }
+    let half_px = (W * H / 2) as f64;
+    let per_px_hz = |bright: bool| {
+        out.iter().filter(|e| (e.x as u32 >= W / 2) == bright).count() as f64 / half_px / dur_s as f64
+    };
+    let (dark, bright) = (per_px_hz(false), per_px_hz(true));
+    // 100 k and 77 k events: the ratio's relative sd is 0.5 %.
+    let want_dark = 40.0 * (1.0 - 0.25 * (-4.0f64).exp());
+    assert!((dark / want_dark - 1.0).abs() < 0.02, "dark pixels: {dark} Hz vs {want_dark}");
+    assert!((bright / 30.0 - 1.0).abs() < 0.02, "bright pixels: {bright} Hz vs 30");
+    let on = out.iter().filter(|e| e.on).count() as f64 / out.len() as f64;
+    assert!((on - 0.5).abs() < 0.01, "ON fraction {on}");
 }
 
 #[test]
@@ -439,17 +532,19 @@ fn refractory_pixels_match_a_plain_per_pixel_model_exactly() {
 /// the round-3 rewrite of the span and event passes.
 #[test]
 fn suite_event_stream_is_bit_identical_to_the_recorded_one() {
-    use std::hash::{Hash, Hasher};
-
     let cfg = crate::camera::config::SensorsConfig::default();
-    let mut hasher = std::hash::DefaultHasher::new();
+    let mut hash = Fnv1a::default();
     let mut events = 0usize;
     let stats = super::room_flight(&cfg, 3, 300, 250, |out| {
         for (h, ev) in out.event_batches.iter() {
-            (h.seq, h.t_start_us, h.span_us).hash(&mut hasher);
+            hash.add(&h.seq.to_le_bytes());
+            hash.add(&h.t_start_us.to_le_bytes());
+            hash.add(&h.span_us.to_le_bytes());
             for e in ev {
-                (e.t_offset_us, e.x, e.y, e.polarity == neuronav_protocol::events::Polarity::On)
-                    .hash(&mut hasher);
+                hash.add(&e.t_offset_us.to_le_bytes());
+                hash.add(&e.x.to_le_bytes());
+                hash.add(&e.y.to_le_bytes());
+                hash.add(&[(e.polarity == neuronav_protocol::events::Polarity::On) as u8]);
             }
             events += ev.len();
         }
@@ -457,8 +552,39 @@ fn suite_event_stream_is_bit_identical_to_the_recorded_one() {
     let s = stats.dvs;
     // Not the pixels visited: they depend on the renderer's changed spans and the work-list
     // padding, not only on what the DVS computes.
-    let got = (hasher.finish(), events, s.signal_events, s.noise_events, s.refractory_suppressed);
-    assert_eq!(got, (1_197_642_800_322_348_363, 589_708, 590_722, 313, 12_828));
+    let got = (hash.0, events, s.signal_events, s.noise_events, s.refractory_suppressed);
+    assert_eq!(got, (18_027_264_276_329_406_474, 589_708, 590_722, 313, 12_828));
+}
+
+/// 64-bit FNV-1a: a hash fixed by its definition (std's `DefaultHasher` may change between
+/// Rust releases, which would break a pinned value with no change to the code).
+struct Fnv1a(u64);
+
+impl Default for Fnv1a {
+    fn default() -> Self {
+        Fnv1a(0xcbf2_9ce4_8422_2325)
+    }
+}
+
+impl Fnv1a {
+    fn add(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0 ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+}
+
+#[test]
+fn fnv1a_gives_its_published_test_vectors() {
+    let of = |s: &str| {
+        let mut h = Fnv1a::default();
+        h.add(s.as_bytes());
+        h.0
+    };
+    assert_eq!(
+        (of(""), of("a"), of("foobar")),
+        (0xcbf2_9ce4_8422_2325, 0xaf63_dc4c_8601_ec8c, 0x8594_4171_f739_67e8)
+    );
 }
 
 /// A frame of constant log intensity `l` whose pixels all change over fractions

@@ -64,6 +64,53 @@ fn still_camera_still_world_clean_gives_no_events_and_batches_tile_time() {
     }
 }
 
+/// The realistic preset as shipped, a still camera in the textured room with a still gate:
+/// every event is noise (leak and shot noise at their configured rates), none is signal.
+#[test]
+fn still_camera_still_world_realistic_gives_only_noise_at_its_rates() {
+    let cfg = SensorsConfig::default();
+    assert_eq!(cfg.dvs.model.preset, DvsPreset::Realistic);
+    let mut w = World::new(&WorldConfig {
+        gates: vec![GateConfig { speed_m_s: 0.0, ..GateConfig::at_depth(3.0) }],
+        room: Some(Default::default()),
+        walls: vec![],
+        texture_seed: 4,
+    })
+    .unwrap();
+    let st = hovering(Vector3::new(0.0, 0.0, -1.5));
+    let mut suite = SensorSuite::new(&cfg, 5).unwrap();
+    let mut out = SensorOutputs::default();
+    let mut events = 0u64;
+    let dur_s = 3.0;
+    for k in 0..=(dur_s * 1000.0) as u32 {
+        let t = k as f64 * 1e-3;
+        w.advance_to(t);
+        suite.step(t, &st, &w, &mut out);
+        events += out.event_batches.iter().map(|b| b.1.len() as u64).sum::<u64>();
+    }
+    let s = suite.stats().dvs;
+    assert_eq!(s.signal_events, 0, "a still scene gives no signal events");
+    // Every event released is noise (the last ms or so may still wait in the batcher).
+    assert!(
+        events <= s.noise_events && s.noise_events - events < 20,
+        "{events} released, {} noise",
+        s.noise_events
+    );
+    // 346×260 pixels, leak 0.01 Hz, shot 0.001 Hz × (1 − 0.25·I) with I in [0, 1].
+    let m = cfg.dvs.model.resolve();
+    let px = (346 * 260) as f64;
+    let (lo, hi) = (
+        px * dur_s * (m.leak_rate_hz + 0.75 * m.shot_noise_rate_hz),
+        px * dur_s * (m.leak_rate_hz + m.shot_noise_rate_hz),
+    );
+    // ±4 σ of a Poisson count of ~3 000.
+    let n = s.noise_events as f64;
+    assert!(
+        n > lo - 4.0 * lo.sqrt() && n < hi + 4.0 * hi.sqrt(),
+        "noise events {n}, expected {lo:.0}–{hi:.0}"
+    );
+}
+
 #[test]
 fn moving_gate_events_lie_on_the_ring_decode_and_are_deterministic() {
     let mut cfg = SensorsConfig::default();
