@@ -23,7 +23,10 @@ os.environ.setdefault("MAVLINK20", "1")
 os.environ.setdefault("MAVLINK_DIALECT", "common")
 
 REPO = Path(__file__).resolve().parents[2]
-BINARY = Path(os.environ.get("NEURONAV_SIM_BIN", REPO / "target" / "release" / "neuronav-sim"))
+# The release build, or the one in NEURONAV_BIN_DIR (as for the Rust end-to-end tests), or
+# exactly NEURONAV_SIM_BIN.
+BIN_DIR = Path(os.environ.get("NEURONAV_BIN_DIR", REPO / "target" / "release"))
+BINARY = Path(os.environ.get("NEURONAV_SIM_BIN", BIN_DIR / "neuronav-sim"))
 DEFAULT_SCENARIO = REPO / "simulator" / "scenarios" / "default.toml"
 
 START_TIMEOUT_S = 10.0
