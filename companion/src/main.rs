@@ -52,35 +52,39 @@ fn main() -> anyhow::Result<()> {
         .build()
         .context("starting the tokio runtime")?;
     runtime.block_on(async move {
+        let shutdown = shutdown_signal()?;
         let daemon = Daemon::bind(cfg.clone()).await?;
         info!(vehicle = %cfg.vehicle_id, mavlink = %daemon.local_addr()?, "companion listening");
         // Tell systemd (Type=notify) we are up; a no-op outside systemd.
         let _ = sd_notify::notify(false, &[sd_notify::NotifyState::Ready]);
-        let summary = daemon.run(shutdown_signal()).await?;
+        let summary = daemon.run(shutdown).await?;
         info!(?summary, "bye");
         anyhow::Ok(())
     })
 }
 
-async fn shutdown_signal() {
-    let ctrl_c = tokio::signal::ctrl_c();
-    #[cfg(unix)]
-    {
-        let mut term = match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-            Ok(s) => s,
-            Err(_) => {
-                let _ = ctrl_c.await;
-                return;
-            }
-        };
+/// A future that resolves on Ctrl-C (SIGINT) or SIGTERM. The handlers are installed here,
+/// before the socket is bound, so that a signal from then on stops cleanly (`ctrl_c()` would
+/// install its handler only once the daemon first polls it).
+#[cfg(unix)]
+fn shutdown_signal() -> anyhow::Result<impl std::future::Future<Output = ()>> {
+    use tokio::signal::unix::{SignalKind, signal};
+    let mut int = signal(SignalKind::interrupt()).context("installing the SIGINT handler")?;
+    let mut term = signal(SignalKind::terminate()).context("installing the SIGTERM handler")?;
+    Ok(async move {
         tokio::select! {
-            _ = ctrl_c => {},
+            _ = int.recv() => {},
             _ = term.recv() => {},
         }
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = ctrl_c.await;
-    }
-    info!("shutdown requested");
+        info!("shutdown requested");
+    })
+}
+
+/// A future that resolves on Ctrl-C.
+#[cfg(not(unix))]
+fn shutdown_signal() -> anyhow::Result<impl std::future::Future<Output = ()>> {
+    Ok(async {
+        let _ = tokio::signal::ctrl_c().await;
+        info!("shutdown requested");
+    })
 }

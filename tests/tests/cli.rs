@@ -1,7 +1,8 @@
 //! The binaries behave as command-line tools: `--help`, `--version`, and a bad config is a
 //! clear error with a non-zero exit, never a panic.
 
-use std::io::Write;
+use std::io::{BufRead, BufReader, Write};
+use std::sync::mpsc;
 use std::time::Duration;
 
 use neuronav_tests::{command, run_with_timeout};
@@ -63,12 +64,28 @@ fn companion_stops_cleanly_on_ctrl_c() {
     let port = neuronav_tests::free_udp_port();
     let mut cmd = command("neuronav-companion");
     cmd.args(["--mavlink-listen", &format!("127.0.0.1:{port}")])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped());
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null());
     let mut child = neuronav_tests::ChildGuard::new(cmd.spawn().unwrap());
-    std::thread::sleep(Duration::from_millis(500));
+    // The log goes to stdout; read it on a thread so that every wait has a timeout.
+    let stdout = child.child_mut().stdout.take().unwrap();
+    let (tx, log) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    // Up and listening: the signal now tests the shutdown, not the startup.
+    let listening = neuronav_tests::wait_for(T, || {
+        log.try_recv().ok().filter(|l| l.contains("companion listening")).map(drop)
+    });
+    assert!(listening.is_some(), "no \"companion listening\" log line within {T:?}");
     let status = child.interrupt(Duration::from_secs(10)).expect("exits within 10 s of SIGINT");
     assert!(status.success(), "exit status {status:?}");
+    let rest: Vec<String> = std::iter::from_fn(|| log.recv_timeout(T).ok()).collect();
+    assert!(rest.iter().any(|l| l.contains("shutdown requested")), "log after SIGINT: {rest:?}");
 }
 
 #[test]
