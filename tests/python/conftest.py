@@ -9,6 +9,7 @@ has a timeout, and teardown stops the process (SIGINT, then SIGKILL) no matter w
 from __future__ import annotations
 
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -71,10 +72,26 @@ class SimProcess:
     api_port: int  # the API link sends here: connect MAVSDK with udpin://0.0.0.0:<port>
     config_path: Path
     log_path: Path
+    launched_at: float  # time.monotonic() just before the process was started
     returncode: int | None = field(default=None)
 
     def log_text(self) -> str:
         return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
+
+    def log_fields(self, message: str) -> list[dict[str, float | str]]:
+        """The `key=value` fields of every complete log line with this message, oldest first.
+
+        Numbers are returned as floats, anything else as the text logged.
+        """
+        text = self.log_text()
+        text = text[: text.rfind("\n") + 1]  # a line being written is not complete yet
+        pattern = re.compile(rf": {re.escape(message)}(?= |$)")
+        records = []
+        for line in text.splitlines():
+            m = pattern.search(line)
+            if m:
+                records.append({k: _number_or_text(v) for k, v in re.findall(r"(\w+)=(\S+)", line[m.end():])})
+        return records
 
     def alive(self) -> bool:
         return self.proc.poll() is None
@@ -90,6 +107,13 @@ class SimProcess:
                 self.proc.wait(timeout=STOP_TIMEOUT_S)
         self.returncode = self.proc.returncode
         return self.returncode
+
+
+def _number_or_text(v: str) -> float | str:
+    try:
+        return float(v)
+    except ValueError:
+        return v
 
 
 def write_config(path: Path, gcs_port: int, api_port: int, clock: str = "realtime", extra: str = "") -> None:
@@ -124,6 +148,7 @@ def start_sim(tmp_path: Path, scenario: Path = DEFAULT_SCENARIO, clock: str = "r
     log_path = tmp_path / "neuronav-sim.log"
     log = open(log_path, "wb")
     env = dict(os.environ, RUST_LOG=os.environ.get("RUST_LOG", "info"))
+    launched_at = time.monotonic()
     proc = subprocess.Popen(
         [str(BINARY), "run", "--scenario", str(scenario), "--config", str(cfg)],
         stdout=log,
@@ -132,7 +157,7 @@ def start_sim(tmp_path: Path, scenario: Path = DEFAULT_SCENARIO, clock: str = "r
         env=env,
     )
     log.close()
-    sim = SimProcess(proc, gcs_port, api_port, cfg, log_path)
+    sim = SimProcess(proc, gcs_port, api_port, cfg, log_path, launched_at)
     deadline = time.monotonic() + START_TIMEOUT_S
     while time.monotonic() < deadline:
         if not sim.alive():

@@ -66,6 +66,32 @@ def wait_mode(m, custom_mode: int, timeout: float, pump: Callable | None = None)
     )
 
 
+def stamp_ms(msg) -> int | None:
+    """The simulated time a message was sent at (`time_boot_ms`), if it carries one."""
+    return getattr(msg, "time_boot_ms", None)
+
+
+def request_attitude(m, target=(1, 1)):
+    """Asks for one ATTITUDE now; the autopilot stamps it with its time on handling the request."""
+    m.mav.command_long_send(target[0], target[1], mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 30, 0, 0, 0, 0, 0, 0)
+
+
+def requested_attitude_ms(m, timeout: float = 5.0, pump: Callable | None = None) -> int:
+    """`time_boot_ms` of the ATTITUDE answering the oldest unanswered `request_attitude`.
+
+    The autopilot sends the ACK, then the message, so the first ATTITUDE after the ACK is the
+    answer. Call once per request, in order.
+    """
+    wait_msg(m, "COMMAND_ACK", lambda a: a.command == mavlink.MAV_CMD_REQUEST_MESSAGE, timeout, pump)
+    return wait_msg(m, "ATTITUDE", timeout=timeout, pump=pump).time_boot_ms
+
+
+def sim_time_ms(m, timeout: float = 5.0, pump: Callable | None = None) -> int:
+    """The autopilot's time, ms: no earlier than when this was called, no later than its return."""
+    request_attitude(m)
+    return requested_attitude_ms(m, timeout, pump)
+
+
 class SetpointStreamer:
     """Sends a velocity setpoint at `rate_hz` whenever `pump()` is called often enough."""
 
@@ -81,18 +107,31 @@ class SetpointStreamer:
         now = time.monotonic()
         if now >= self.next:
             self.next = now + self.period
-            vx, vy, vz = self.vel
-            self.m.mav.set_position_target_local_ned_send(
-                0, self.target[0], self.target[1], mavlink.MAV_FRAME_LOCAL_NED, VELOCITY_ONLY_MASK,
-                0, 0, 0, vx, vy, vz, 0, 0, 0, 0, 0,
-            )
-            self.sent += 1
+            self.send()
 
-    def run_for(self, m, seconds: float, on_msg: Callable | None = None):
-        """Streams for `seconds`, handing every received message to `on_msg`."""
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
+    def send(self):
+        """Sends the setpoint now, whenever the last one went."""
+        vx, vy, vz = self.vel
+        self.m.mav.set_position_target_local_ned_send(
+            0, self.target[0], self.target[1], mavlink.MAV_FRAME_LOCAL_NED, VELOCITY_ONLY_MASK,
+            0, 0, 0, vx, vy, vz, 0, 0, 0, 0, 0,
+        )
+        self.sent += 1
+
+    def run_sim_for(self, m, seconds: float, on_msg: Callable | None = None, timeout: float | None = None):
+        """Streams until the autopilot's clock has advanced `seconds` (however slow it runs),
+        handing every received message to `on_msg`; fails after `timeout` s of wall time."""
+        end_ms = sim_time_ms(m, pump=self.pump) + round(seconds * 1000)
+        timeout = timeout if timeout is not None else 10.0 + 5.0 * seconds
+        deadline = time.monotonic() + timeout
+        while True:
+            assert time.monotonic() < deadline, f"{seconds} s of simulated time did not pass within {timeout} s"
             self.pump()
             msg = m.recv_match(blocking=True, timeout=0.02)
-            if msg is not None and on_msg is not None:
+            if msg is None:
+                continue
+            if on_msg is not None:
                 on_msg(msg)
+            t = stamp_ms(msg)
+            if t is not None and t >= end_ms:
+                return
