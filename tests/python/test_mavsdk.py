@@ -12,7 +12,7 @@ import asyncio
 import pytest
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
-from mavsdk.asyncio.plugins.offboard import OffboardAsync, VelocityNedYaw
+from mavsdk.asyncio.plugins.offboard import OffboardAsync, OffboardError, VelocityNedYaw
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 STEP_S = 0.1
@@ -55,7 +55,7 @@ async def flight(api_port: int):
         await action.arm()
         await until("armed", telemetry.armed, 5)
         await action.takeoff()
-        await until("in_air", telemetry.in_air, 10)
+        await until("in_air", telemetry.in_air, 20)
 
         async def at_takeoff_alt():
             return abs(-(await position(telemetry)).down_m - takeoff_alt) < 0.2
@@ -63,18 +63,25 @@ async def flight(api_port: int):
         await until("takeoff altitude", at_takeoff_alt, 25)
         start = await position(telemetry)
 
-        # PX4 wants setpoints streaming before offboard.start(); MAVSDK repeats the last
-        # one at 20 Hz, so give it more than the autopilot's 1 s of stream first.
+        # PX4 refuses offboard.start() until setpoints have streamed for 1 s of its time;
+        # MAVSDK repeats the last one at 20 Hz, so ask until the autopilot accepts.
         await offboard.set_velocity_ned(VelocityNedYaw(0.0, 1.0, 0.0, 0.0))
-        await asyncio.sleep(1.5)
-        await offboard.start()
+
+        async def offboard_started():
+            try:
+                await offboard.start()
+            except OffboardError:
+                return False
+            return True
+
+        await until("offboard.start() accepted", offboard_started, 15)
         assert await offboard.is_active()
 
         async def moved_east():
             p = await position(telemetry)
             return p.east_m - start.east_m > 2.0
 
-        await until("2 m east at 1 m/s", moved_east, 6)
+        await until("2 m east at 1 m/s", moved_east, 20)
         vel = (await telemetry.position_velocity_ned()).velocity
         assert vel.east_m_s == pytest.approx(1.0, abs=0.2)
         assert abs(vel.north_m_s) < 0.2
@@ -84,7 +91,12 @@ async def flight(api_port: int):
         assert mode.name == "OFFBOARD"
 
         await offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
-        await asyncio.sleep(1.0)
+
+        async def stopped():
+            v = (await telemetry.position_velocity_ned()).velocity
+            return abs(v.north_m_s) < 0.2 and abs(v.east_m_s) < 0.2
+
+        await until("stopped on a zero velocity setpoint", stopped, 20)
         await offboard.stop()
 
         async def in_hold():
