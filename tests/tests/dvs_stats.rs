@@ -76,6 +76,30 @@ fn dvs_stats_compares_the_recording_with_the_emulator() {
     );
 }
 
+/// The figures in the docs are what the command prints, row for row (the command is
+/// deterministic: seeded scenes, a fixed recording). After a change to the emulator, rerun
+/// `neuronav-sim dvs-stats` and paste its table into the docs.
+#[test]
+fn the_documented_comparison_is_what_the_command_prints() {
+    let out = dvs_stats(&[], None);
+    let (stdout, stderr) = text(&out);
+    assert!(out.status.success(), "dvs-stats failed:\n{stdout}\n{stderr}");
+    let table = |s: &str| -> Vec<String> {
+        let from = s.find("statistic ").expect("a table");
+        s[from..]
+            .lines()
+            .take_while(|l| !l.trim().is_empty() && !l.starts_with("```"))
+            .map(str::to_owned)
+            .collect()
+    };
+    let doc =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../simulator/docs/dvs-vs-davis346.md"))
+            .unwrap();
+    let (printed, documented) = (table(&stdout), table(&doc));
+    assert!(printed.len() > 20, "{printed:?}");
+    assert_eq!(documented, printed, "simulator/docs/dvs-vs-davis346.md is out of date");
+}
+
 #[test]
 fn dvs_stats_reports_a_missing_file_clearly() {
     let out = dvs_stats(&["--aedat", "/nonexistent/rec.aedat4"], None);

@@ -213,6 +213,8 @@ pub struct DvsEmulator {
     t_last_us: Option<u64>,
     stats: DvsStats,
     fired: Fired,
+    /// This interval's noise events, drawn before its signal pass.
+    noise: Vec<noise::Candidate>,
 }
 
 /// The state arrays of one span (all the same length), borrowed apart from the rest.
@@ -267,6 +269,7 @@ impl DvsEmulator {
             t_last_us: None,
             stats: DvsStats::default(),
             fired: Fired::default(),
+            noise: Vec::new(),
         }
     }
 
@@ -344,10 +347,12 @@ impl DvsEmulator {
         }
         self.active.clear();
         let ready_before_us = t_us as i64 - iv.refractory_us;
+        self.draw_noise(t0, dt_us, frame);
+        let signal_from = out.len();
         visit_work_simd(self, &work, mode, lp, ready_before_us, frame, &iv, out);
         self.stats.pixels_processed += span::pixel_count(&work) as u64;
         self.work = work;
-        self.noise(t0, dt_us, frame, out);
+        self.admit_noise(signal_from, out);
     }
 
     /// Processes the pixels of `s`: state update, events, and `s`'s share of the active list.

@@ -289,6 +289,43 @@ fn shot_noise_is_rarer_in_bright_pixels() {
     assert!((on - 0.5).abs() < 0.01, "ON fraction {on}");
 }
 
+/// Noise respects the refractory period around a pixel's signal events, before them as well
+/// as after: no two events of a pixel closer than the dead time.
+#[test]
+fn noise_never_comes_within_the_dead_time_of_a_signal_event() {
+    let cfg = DvsConfig { shot_noise_rate_hz: 200.0, refractory_us: 500, ..DvsConfig::clean() };
+    let mut dvs = DvsEmulator::new(cfg, W, H, 4);
+    // Every pixel swings between −0.7 and −1.1 (from −1.0; C = 0.2), changing every other
+    // 1 ms interval: one crossing, at 3/4 of it, every 2 ms; the pixel is free for 1 ms of
+    // every 2 between the signal events' dead times.
+    let frame = |l: f32| Frame::from_log(W, H, vec![l; (W * H) as usize]);
+    let (start, high, low) = (frame(-1.0), frame(-0.7), frame(-1.1));
+    let mut out = Vec::new();
+    for k in 0..=2000u64 {
+        let f = match k {
+            0 => &start,
+            _ if matches!(k % 4, 1 | 2) => &high,
+            _ => &low,
+        };
+        dvs.process(k * 1000, f, Changed::All, &mut out);
+    }
+    let s = dvs.stats();
+    let noise_free = (W * H) as f64 * 2.0 * 200.0 * 0.5;
+    assert_eq!(s.signal_events, 1000 * (W * H) as u64, "{s:?}");
+    // Fewer than that: a noise event's own dead time takes some of the free time too.
+    let fit = s.noise_events as f64 / noise_free;
+    assert!((0.6..1.0).contains(&fit), "{s:?}: {fit} of the {noise_free} noise events in the free time");
+    let mut per_px: std::collections::HashMap<(u16, u16), Vec<u64>> = Default::default();
+    for e in &out {
+        per_px.entry((e.x, e.y)).or_default().push(e.t_us);
+    }
+    for (px, mut t) in per_px {
+        t.sort_unstable();
+        let gap = t.windows(2).map(|w| w[1] - w[0]).min().unwrap();
+        assert!(gap >= 500, "pixel {px:?}: two events {gap} µs apart");
+    }
+}
+
 #[test]
 fn refractory_period_limits_the_rate_of_a_pixel() {
     let cfg = DvsConfig { refractory_us: 500, ..DvsConfig::clean() };
@@ -523,9 +560,11 @@ fn refractory_pixels_match_a_plain_per_pixel_model_exactly() {
 /// A 300 ms run of the whole sensor suite at 346×260 with the realistic preset (room, gate
 /// sliding at 4 m/s; hovering, then drifting forward): the hash of every event batch,
 /// header and events, and the DVS counters. Pins the exact output of the optimised code. The
-/// constants were recorded when the background cache's default tolerance went from 0.02 to
-/// 0.05 px (`bg_staleness`; 38 fewer events, the far rows of the forward drift re-rendered
-/// less often), which changed the stream on purpose; before, they had pinned it since a
+/// constants were recorded when noise events began to respect the dead time before a
+/// pixel's signal events too (one noise event fewer), which changed the stream on purpose;
+/// before, they had pinned it since the background cache's default tolerance went from 0.02
+/// to 0.05 px (`bg_staleness`; 38 fewer events, the far rows of the forward drift
+/// re-rendered less often), and since a
 /// swept pixel's ramp began to be centred on its silhouette crossing
 /// (`render::edge_timing`), since the silhouettes began to be timed within a sample and
 /// refractory-held crossings to be reported when the dead time ends, and earlier through
@@ -553,7 +592,7 @@ fn suite_event_stream_is_bit_identical_to_the_recorded_one() {
     // Not the pixels visited: they depend on the renderer's changed spans and the work-list
     // padding, not only on what the DVS computes.
     let got = (hash.0, events, s.signal_events, s.noise_events, s.refractory_suppressed);
-    assert_eq!(got, (18_027_264_276_329_406_474, 589_708, 590_722, 313, 12_828));
+    assert_eq!(got, (17_070_961_694_715_110_266, 589_707, 590_722, 312, 12_829));
 }
 
 /// 64-bit FNV-1a: a hash fixed by its definition (std's `DefaultHasher` may change between
