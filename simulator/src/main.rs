@@ -147,8 +147,9 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
         info!(gcs = %runner.gcs_addr(), api = %runner.api_addr(), "listening; Ctrl-C to stop");
         let summary = runner.run(shutdown).await;
         if let Some(z) = zenoh {
-            // The run's summary matters more than a slow close: report, don't fail.
-            if let Err(e) = z.close(std::time::Duration::from_secs(2)).await {
+            // The run's summary matters more than a slow close: report, don't fail. A stalled
+            // subscriber holds a blocking stream for Zenoh's 5 s wait_before_close at most.
+            if let Err(e) = z.close(std::time::Duration::from_secs(6)).await {
                 tracing::warn!(error = %e, "closing the Zenoh session");
             }
         }

@@ -81,11 +81,16 @@ impl Counters {
         c.fetch_add(1, Ordering::Relaxed);
     }
 
-    /// Total messages dropped by the local queues and the encoders, all streams.
+    /// Total messages lost on the way out, all streams: dropped by the local queues, refused
+    /// by the encoders or by Zenoh's `put`.
     pub fn dropped_total(&self) -> u64 {
         self.streams
             .iter()
-            .map(|c| c.queue_full.load(Ordering::Relaxed) + c.encode_errors.load(Ordering::Relaxed))
+            .map(|c| {
+                c.queue_full.load(Ordering::Relaxed)
+                    + c.encode_errors.load(Ordering::Relaxed)
+                    + c.put_errors.load(Ordering::Relaxed)
+            })
             .sum()
     }
 
@@ -119,12 +124,13 @@ mod tests {
         Counters::bump(&c.stream(Stream::Depth).queue_full);
         Counters::bump(&c.stream(Stream::Depth).queue_full);
         Counters::bump(&c.stream(Stream::Dvs).encode_errors);
+        Counters::bump(&c.stream(Stream::Truth).put_errors);
         let m = c.snapshot();
         assert_eq!(m.len(), 4 * 5 + 1);
         assert_eq!(m["depth_queue_full"], 2);
         assert_eq!(m["dvs_encode_errors"], 1);
         assert_eq!(m["truth_sent"], 0);
-        assert_eq!(c.dropped_total(), 3);
+        assert_eq!(c.dropped_total(), 4, "queue drops, encode and put errors");
         for (i, s) in Stream::ALL.iter().enumerate() {
             assert_eq!(s.index(), i);
         }

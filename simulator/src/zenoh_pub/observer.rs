@@ -1,10 +1,12 @@
 //! The stepping side of the Zenoh shell: after every physics step it advances the sensor
 //! suite, encodes what the sensors released with the protocol crate into recycled buffers,
-//! builds the ground truth at the end of every event batch, and queues it all for the
+//! builds the ground truth at the end of every event batch (every batch span when the event
+//! camera is disabled), and queues it all for the
 //! publishing threads without ever waiting (a full queue drops the new message and counts it).
 //!
 //! Health (the counters of [`super::counters`] plus the sensors' own) is published every
-//! `health_period_s` of simulated time.
+//! `health_period_s` of simulated time, and once more when the publisher is dropped at the
+//! end of the run.
 
 use std::sync::Arc;
 
@@ -47,6 +49,10 @@ pub struct SensorPublisher {
     history: VehicleHistory,
     health_period_us: u64,
     next_health_us: u64,
+    /// Without a DVS: the time of the next truth message, µs.
+    next_truth_us: u64,
+    /// The last step's time, µs.
+    last_t_us: Option<u64>,
     next_status_us: u64,
 }
 
@@ -64,6 +70,8 @@ impl SensorPublisher {
             history: VehicleHistory::default(),
             health_period_us: (cfg.health_period_s * 1e6).round().max(1.0) as u64,
             next_health_us: 0,
+            next_truth_us: 0,
+            last_t_us: None,
             next_status_us: 0,
         }
     }
@@ -90,6 +98,7 @@ impl SensorPublisher {
     ) {
         self.suite.step(t_us as f64 * 1e-6, state, world, &mut self.out);
         self.history.push(t_us, state);
+        self.last_t_us = Some(t_us);
         let batches = std::mem::take(&mut self.out.event_batches);
         for (header, events) in &batches {
             let mut buf = self.tx.buffer(Stream::Dvs);
@@ -109,6 +118,15 @@ impl SensorPublisher {
             self.history.forget_before(header.t_end_us());
         }
         self.out.event_batches = batches;
+        if !self.suite.config().dvs.enabled {
+            // No event batches to follow: the truth comes every batch span all the same.
+            let span_us = self.suite.config().dvs.batch_span_us.max(1) as u64;
+            while self.next_truth_us <= t_us {
+                self.send_truth(self.next_truth_us, t_us, world, energy_j);
+                self.next_truth_us += span_us;
+            }
+            self.history.forget_before(t_us);
+        }
         if let Some((header, depth_mm)) = &self.out.depth {
             let mut buf = self.tx.buffer(Stream::Depth);
             match encode_depth_image(header, depth_mm, &mut buf) {
@@ -200,6 +218,16 @@ impl SensorPublisher {
     }
 }
 
+/// At the end of the run (the observer is dropped before the session closes), a last health
+/// message with the final counters.
+impl Drop for SensorPublisher {
+    fn drop(&mut self) {
+        if let Some(t_us) = self.last_t_us {
+            self.send_health(t_us);
+        }
+    }
+}
+
 impl StepObserver for SensorPublisher {
     fn on_step(&mut self, sim: &Sim) {
         self.publish_step(sim.time_us(), sim.state(), sim.world(), sim.vehicle().energy_j(), || {
@@ -281,9 +309,41 @@ mod tests {
         }
         let h: Vec<Health> = health.iter().map(|h| monitor::from_json(h).unwrap()).collect();
         assert_eq!(h.iter().map(|h| h.t_us).collect::<Vec<_>>(), [0, 50_000, 100_000]);
+        // Dropped at the end of the run: one more, with the final counters.
+        let before = p.counters().stream(Stream::Dvs).queue_full.load(std::sync::atomic::Ordering::Relaxed);
+        drop(p);
+        let last: Vec<Health> = get(Stream::Health).iter().map(|h| monitor::from_json(h).unwrap()).collect();
+        assert_eq!(last.len(), 1);
+        assert_eq!((last[0].t_us, last[0].counters["dvs_queue_full"]), (100_000, before));
         assert_eq!(h[2].counters["dvs_queue_full"], 0);
         assert!(h[2].counters["sensor_events"] > 0);
         assert_eq!(status.status(&cfg.vehicle().unwrap()).mode, "test");
+    }
+
+    /// With the event camera disabled the truth still comes, every batch span.
+    #[test]
+    fn truth_comes_without_the_event_camera() {
+        let cfg = ZenohConfig::default();
+        let (tx, ends) = super::super::session::queues(&cfg, Arc::new(Counters::default()));
+        let mut sensors = SensorsConfig::default();
+        sensors.dvs.enabled = false;
+        let suite = SensorSuite::new(&sensors, 3).unwrap();
+        let mut p = SensorPublisher::new(suite, tx, Arc::new(StatusBoard::new_for_tests()), &cfg);
+        let world =
+            World::new(&WorldConfig { gates: vec![GateConfig::at_depth(3.0)], ..WorldConfig::default() })
+                .unwrap();
+        let state = VehicleState::at_rest(nalgebra::Vector3::new(0.0, 0.0, -1.5));
+        for k in 0..=50u64 {
+            p.publish_step(k * 1000, &state, &world, 0.0, || "test".to_owned());
+        }
+        assert!(drain(&ends[Stream::Dvs.index()].0).is_empty());
+        let truth: Vec<Truth> =
+            drain(&ends[Stream::Truth.index()].0).iter().map(|t| monitor::from_json(t).unwrap()).collect();
+        assert_eq!(
+            truth.iter().map(|t| t.t_us).collect::<Vec<_>>(),
+            (0..=50).map(|k| k * 1000).collect::<Vec<_>>()
+        );
+        assert!(truth[10].gates[0].bbox_px.is_some(), "boxes in the DVS camera's pixels all the same");
     }
 
     /// A vehicle state gone NaN (a diverged simulation) is not published as truth that no

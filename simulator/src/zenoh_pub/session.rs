@@ -332,6 +332,18 @@ impl ZenohPublisher {
                 "zenoh publishing threads still busy; closing anyway"
             );
         }
+        // The last word on what went out and what was lost (a put refused while closing is
+        // counted here and nowhere else).
+        let c = self.counters.snapshot();
+        let sum = |suffix: &str| c.iter().filter(|(k, _)| k.ends_with(suffix)).map(|(_, v)| v).sum::<u64>();
+        tracing::info!(
+            sent = sum("_sent"),
+            queue_full = sum("_queue_full"),
+            encode_errors = sum("_encode_errors"),
+            put_errors = sum("_put_errors"),
+            dvs_events = c.get("dvs_events").copied().unwrap_or(0),
+            "zenoh publishers stopped"
+        );
         if let Some(q) = self.queryable.take() {
             let _ = q.undeclare().await;
         }
