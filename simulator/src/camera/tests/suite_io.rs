@@ -224,6 +224,12 @@ fn depth_camera_reads_a_wall_within_the_noise_model_and_decodes() {
 /// that re-renders the textured room (camera moving) and the gate (camera still).
 #[test]
 fn vector_versions_give_the_same_bits_as_the_baseline() {
+    #[cfg(target_arch = "x86_64")]
+    if !std::arch::is_x86_feature_detected!("avx2") {
+        // The dispatched version would be the baseline itself: nothing to compare.
+        eprintln!("vector_versions_give_the_same_bits_as_the_baseline: no AVX2 on this CPU, skipped");
+        return;
+    }
     let run_with = |baseline: bool| {
         crate::camera::simd::set_baseline_only(baseline);
         let mut cfg = SensorsConfig::default();
