@@ -84,6 +84,10 @@ enum Candidate {
 pub fn decode_datagram(buf: &[u8], counters: &mut DecodeCounters, mut on_item: impl FnMut(Decoded)) {
     counters.datagrams += 1;
     let mut i = 0;
+    // A candidate cut off by the datagram's end may be a real frame cut short, or noise holding
+    // a marker and a large length: scanning goes on past it, and it counts as truncated only
+    // if no frame follows.
+    let mut truncated = false;
     while i < buf.len() {
         let rest = &buf[i..];
         let candidate = match rest[0] {
@@ -96,6 +100,7 @@ pub fn decode_datagram(buf: &[u8], counters: &mut DecodeCounters, mut on_item: i
                 counters.frames_ok += 1;
                 on_item(item);
                 i += len;
+                truncated = false;
             }
             Candidate::Malformed(len) => {
                 counters.malformed += 1;
@@ -119,9 +124,9 @@ pub fn decode_datagram(buf: &[u8], counters: &mut DecodeCounters, mut on_item: i
                 i += 1;
             }
             Candidate::Truncated => {
-                counters.truncated += 1;
-                counters.garbage_bytes += rest.len() as u64;
-                break;
+                truncated = true;
+                counters.garbage_bytes += 1;
+                i += 1;
             }
             Candidate::NotAFrame => {
                 counters.garbage_bytes += 1;
@@ -129,6 +134,7 @@ pub fn decode_datagram(buf: &[u8], counters: &mut DecodeCounters, mut on_item: i
             }
         }
     }
+    counters.truncated += truncated as u64;
 }
 
 /// Whether `id` is a message of the `common` dialect.

@@ -91,6 +91,17 @@ fn noise_truncation_and_unknown_ids_are_counted() {
     let (items, c) = decode(&frame[..frame.len() - 3]);
     assert!(items.is_empty());
     assert_eq!(c.truncated, 1);
+    assert_eq!(c.garbage_bytes, frame.len() as u64 - 3);
+
+    // Noise holding a marker and a length past the datagram's end does not hide the frames
+    // after it.
+    for noise in [&[0xFE, 0xFF, 0x00][..], &[0xFD, 0xFF], &[0xFD]] {
+        let mut buf = noise.to_vec();
+        buf.extend(encode_v2(gcs(), &heartbeat()));
+        let (items, c) = decode(&buf);
+        assert_eq!(items.len(), 1, "{noise:?}");
+        assert_eq!((c.truncated, c.garbage_bytes), (0, noise.len() as u64), "{noise:?}");
+    }
 
     // A well-formed frame whose id (0x0ABCDE) is not in the dialect, followed by a good one.
     let mut buf = vec![0xFD, 4, 0, 0, 7, 255, 190, 0xDE, 0xBC, 0x0A, 1, 2, 3, 4, 0, 0];

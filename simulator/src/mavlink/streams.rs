@@ -98,6 +98,10 @@ impl Default for StreamRates {
 /// Highest stream rate accepted, Hz (one message per physics step at 1 kHz).
 pub const MAX_RATE_HZ: f64 = 1000.0;
 
+/// Longest stream interval, µs (one day): longer requests are held to it, so that the
+/// schedule's µs arithmetic cannot overflow.
+pub const MAX_INTERVAL_US: u64 = 86_400_000_000;
+
 impl StreamRates {
     pub fn rate_hz(&self, s: Stream) -> f64 {
         match s {
@@ -165,7 +169,7 @@ impl StreamSchedule {
         } else if interval_us == 0.0 {
             self.default_us[i]
         } else if interval_us.is_finite() && interval_us > 0.0 {
-            Some((interval_us as u64).max((1e6 / MAX_RATE_HZ) as u64))
+            Some((interval_us as u64).clamp((1e6 / MAX_RATE_HZ) as u64, MAX_INTERVAL_US))
         } else {
             return false;
         };
@@ -198,8 +202,8 @@ impl StreamSchedule {
             };
             if now_us >= self.next_due_us[i] {
                 emit(s);
-                let next = self.next_due_us[i] + iv;
-                self.next_due_us[i] = if next <= now_us { now_us + iv } else { next };
+                let next = self.next_due_us[i].saturating_add(iv);
+                self.next_due_us[i] = if next <= now_us { now_us.saturating_add(iv) } else { next };
             }
         }
     }
@@ -208,6 +212,18 @@ impl StreamSchedule {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_huge_interval_is_held_to_a_day_and_does_not_wrap() {
+        let mut s = StreamSchedule::new(&StreamRates::default(), 0);
+        assert!(s.set_interval(30, 3.0e19, 5_000_000));
+        assert_eq!(s.interval_of(Stream::from_message_id(30).unwrap()), Some(MAX_INTERVAL_US));
+        let mut sent = 0;
+        for k in 0..1000u64 {
+            s.poll(5_000_000 + k * 1000, |st| sent += (st.message_id() == 30) as u32);
+        }
+        assert_eq!(sent, 1, "once now, then not for a day");
+    }
 
     fn count_over(sched: &mut StreamSchedule, s: Stream, end_us: u64, step_us: u64) -> usize {
         let mut n = 0;
