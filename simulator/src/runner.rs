@@ -89,7 +89,7 @@ pub fn snapshot(sim: &Sim) -> Snapshot {
             LandedState::Landing => Landed::Landing,
         },
         prearm_ok: ap.prearm_ok,
-        failsafe: ap.failsafe.is_some(),
+        failsafe: ap.failsafe,
         battery: BatterySnapshot {
             voltage_v: b.voltage_v,
             current_a: b.current_a,

@@ -34,7 +34,7 @@ pub use failsafe::{BatteryWarning, FailsafeAction};
 pub use land_detector::LandedState;
 pub use offboard::OffboardSetpoint;
 pub use params::{ParamError, ParamTable, ParamValue};
-pub use status::AutopilotStatus;
+pub use status::{AutopilotStatus, mav_state};
 
 use commander::{ArmingState, prearm_check};
 use control::{ControlFlags, Controller};

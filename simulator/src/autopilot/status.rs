@@ -40,13 +40,18 @@ impl AutopilotStatus {
         self.prearm_failure.map(PrearmFailure::as_str)
     }
 
-    /// HEARTBEAT `system_status` (`MAV_STATE`): 3 standby, 4 active, 5 critical (a failsafe
-    /// beyond a warning is active while armed).
+    /// HEARTBEAT `system_status` (`MAV_STATE`), see [`mav_state`].
     pub fn mav_state(&self) -> u8 {
-        match (self.armed, self.failsafe) {
-            (true, Some(a)) if a > FailsafeAction::Warn => 5,
-            (true, _) => 4,
-            (false, _) => 3,
-        }
+        mav_state(self.armed, self.failsafe)
+    }
+}
+
+/// HEARTBEAT `system_status` (`MAV_STATE`): 3 standby (disarmed, whatever failsafe is left
+/// from the flight), 4 active, 5 critical (a failsafe beyond a warning is acting while armed).
+pub fn mav_state(armed: bool, failsafe: Option<FailsafeAction>) -> u8 {
+    match (armed, failsafe) {
+        (true, Some(a)) if a > FailsafeAction::Warn => 5,
+        (true, _) => 4,
+        (false, _) => 3,
     }
 }

@@ -157,6 +157,17 @@ fn heartbeat_carries_px4_custom_mode_armed_flag_and_state() {
     let MavMessage::HEARTBEAT(hb) = telemetry::heartbeat(&s) else { panic!() };
     assert_eq!((hb.custom_mode, hb.base_mode.bits()), (50_593_792, 1));
     assert_eq!(hb.system_status, MavState::MAV_STATE_STANDBY);
+    // As PX4: a low-battery warning leaves a flight active; a failsafe that acts is critical
+    // while armed; once landed and disarmed the vehicle is standing by again.
+    use crate::autopilot::FailsafeAction;
+    let state = |armed: bool, failsafe: Option<FailsafeAction>| {
+        let s = Snapshot { armed, failsafe, ..Snapshot::at_rest() };
+        let MavMessage::HEARTBEAT(hb) = telemetry::heartbeat(&s) else { panic!() };
+        hb.system_status
+    };
+    assert_eq!(state(true, Some(FailsafeAction::Warn)), MavState::MAV_STATE_ACTIVE);
+    assert_eq!(state(true, Some(FailsafeAction::Land)), MavState::MAV_STATE_CRITICAL);
+    assert_eq!(state(false, Some(FailsafeAction::Land)), MavState::MAV_STATE_STANDBY);
 }
 
 #[test]

@@ -9,6 +9,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use neuronav_protocol::px4::{BASE_MODE_CUSTOM_MODE_ENABLED, BASE_MODE_SAFETY_ARMED, Px4Mode};
 
 use super::geo::Geodetic;
+use crate::autopilot::{FailsafeAction, mav_state};
 
 /// `MAV_LANDED_STATE` as the autopilot reports it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -44,8 +45,8 @@ pub struct Snapshot {
     pub mode: Px4Mode,
     pub landed: Landed,
     pub prearm_ok: bool,
-    /// A failsafe action is in force (reported as `MAV_STATE_CRITICAL`).
-    pub failsafe: bool,
+    /// The failsafe action in force, if any (with `armed`, the HEARTBEAT's `MAV_STATE`).
+    pub failsafe: Option<FailsafeAction>,
     pub battery: BatterySnapshot,
     pub home_ned: Vector3<f64>,
 }
@@ -63,7 +64,7 @@ impl Snapshot {
             mode: Px4Mode::AutoLoiter,
             landed: Landed::OnGround,
             prearm_ok: true,
-            failsafe: false,
+            failsafe: None,
             battery: BatterySnapshot { voltage_v: 12.6, remaining: 1.0, ..BatterySnapshot::default() },
             home_ned: Vector3::zeros(),
         }
@@ -83,12 +84,10 @@ pub fn heartbeat(s: &Snapshot) -> MavMessage {
     if s.armed {
         base |= BASE_MODE_SAFETY_ARMED;
     }
-    let system_status = if s.failsafe {
-        MavState::MAV_STATE_CRITICAL
-    } else if s.armed {
-        MavState::MAV_STATE_ACTIVE
-    } else {
-        MavState::MAV_STATE_STANDBY
+    let system_status = match mav_state(s.armed, s.failsafe) {
+        5 => MavState::MAV_STATE_CRITICAL,
+        4 => MavState::MAV_STATE_ACTIVE,
+        _ => MavState::MAV_STATE_STANDBY,
     };
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {
         custom_mode: s.mode.custom_mode(),
