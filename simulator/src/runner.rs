@@ -5,7 +5,10 @@
 //! takes the physics steps the [`Pacer`] says are due, calls every observer after every
 //! step, and sends each telemetry stream at the step where it falls due in simulated time.
 //! Reads and writes are non-blocking (the sockets' kernel buffers are the only queues), so
-//! the loop never waits on a peer; it sleeps only between paced ticks. This is a shell:
+//! the loop never waits on a peer; it sleeps only between paced ticks. A turn stops taking
+//! steps after [`MAX_TURN`] of wall time, so input and the shutdown signal are served at
+//! least that often even when the machine cannot keep the requested pace (the steps left
+//! are taken in the next turns; the pacer counts a slip if it falls too far behind). This is a shell:
 //! physics and flight logic stay in `sim`, `autopilot` and `vehicle`.
 
 use std::future::Future;
@@ -26,6 +29,9 @@ use crate::mavlink::handler::{AutopilotPort, Handler, HandlerCounters};
 use crate::mavlink::link::{Link, LinkCounters};
 use crate::mavlink::telemetry::{BatterySnapshot, Landed, Snapshot};
 use crate::sim::Sim;
+
+/// Most wall time one turn of the loop spends stepping before it serves input again.
+pub const MAX_TURN: Duration = Duration::from_millis(20);
 
 /// Something that runs after every physics step (the Zenoh sensor publisher, recorders).
 /// It must be quick: it runs inside the simulation loop.
@@ -172,7 +178,11 @@ impl Runner {
 
             let wall_s = start.elapsed().as_secs_f64();
             let due = pacer.steps_due(wall_s, self.sim.time_s(), self.sim.dt_s());
-            for _ in 0..due {
+            let turn_start = Instant::now();
+            for k in 0..due {
+                if k > 0 && turn_start.elapsed() >= MAX_TURN {
+                    break;
+                }
                 self.sim.step();
                 for o in &mut self.observers {
                     o.on_step(&self.sim);

@@ -108,3 +108,37 @@ async fn autopilot_sends_first_answers_the_sender_and_survives_garbage() {
     assert!(summary.steps > 0);
     assert!(summary.sim_time_s > 0.0);
 }
+
+/// Costs 1 ms of wall time per physics step: the machine can do 1× real time at most.
+struct Slow;
+
+impl StepObserver for Slow {
+    fn on_step(&mut self, _sim: &Sim) {
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// Asked for 1000× on a machine that manages 1×, the loop still serves the shutdown signal
+/// within a turn (the pacer would allow 250 s of catching up, 250 000 steps, in one turn).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_pace_the_machine_cannot_keep_still_stops_promptly() {
+    let mut cfg = RunConfig::default();
+    cfg.mavlink.gcs.bind = "127.0.0.1:0".parse().unwrap();
+    cfg.mavlink.gcs.remote = "127.0.0.1:9".parse().unwrap();
+    cfg.mavlink.api.bind = "127.0.0.1:0".parse().unwrap();
+    cfg.mavlink.api.remote = "127.0.0.1:9".parse().unwrap();
+    cfg.log.counters_interval_s = 0.0;
+    cfg.clock.mode = ClockMode::Accelerated(1000.0);
+    let runner = Runner::bind(sim(), &cfg, vec![Box::new(Slow)]).await.unwrap();
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let task = tokio::spawn(runner.run(stop_rx));
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let asked = std::time::Instant::now();
+    stop_tx.send(()).unwrap();
+    let summary = timeout(WAIT, task).await.expect("runner stops").unwrap().unwrap();
+    // A turn lasts MAX_TURN (20 ms) plus one step here; without the limit the first turn
+    // alone took 2 s of catching up, and the stop came seconds late.
+    let took = asked.elapsed();
+    assert!(took < Duration::from_secs(1), "stopped {took:?} after the signal");
+    assert!(summary.steps > 10, "{summary:?}");
+}
