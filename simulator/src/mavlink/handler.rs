@@ -5,7 +5,9 @@
 //! pushes the replies (COMMAND_ACK, PARAM_VALUE, requested messages) into a buffer the
 //! link sends. Everything it does not act on is counted in [`HandlerCounters`]. No sockets.
 
-use mavlink::dialects::common::{COMMAND_ACK_DATA, MavCmd, MavMessage, MavResult};
+use mavlink::dialects::common::{
+    COMMAND_ACK_DATA, MISSION_ACK_DATA, MISSION_COUNT_DATA, MavCmd, MavMessage, MavMissionResult, MavResult,
+};
 use mavlink::{MavHeader, Message};
 use tracing::debug;
 
@@ -14,7 +16,7 @@ use super::inbound::{
     CommandPlan, CommandRequest, mav_result, mode_from_set_mode, plan_command, setpoint_from_local_ned,
 };
 use super::params::{decode_set_value, param_name, param_value, param_value_at, param_value_named};
-use super::streams::{Stream, StreamSchedule};
+use super::streams::{IntervalError, Stream, StreamSchedule};
 use crate::autopilot::{
     AutopilotCommand, CommandOutcome, OffboardSetpoint, ParamError, ParamTable, ParamValue,
 };
@@ -66,6 +68,8 @@ pub struct HandlerCounters {
     pub foreign_target: u64,
     /// Heartbeats from peers (ground stations, companions).
     pub peer_heartbeats: u64,
+    /// Mission, fence or rally downloads (answered: empty) and uploads (refused).
+    pub mission_requests: u64,
     /// Valid messages the autopilot has no use for.
     pub ignored: u64,
 }
@@ -220,6 +224,30 @@ impl Handler {
                     out.push(Reply::Message(param_value(&name, value, index, table.len())));
                 }
             }
+            // No mission engine: the vehicle holds no mission, fence or rally points, and says
+            // so as PX4 does for an empty plan, so that a ground station's download on
+            // connect completes at once instead of retrying until it times out; an upload is
+            // refused with a MISSION_ACK.
+            MavMessage::MISSION_REQUEST_LIST(r) => {
+                self.counters.mission_requests += 1;
+                out.push(Reply::Message(MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+                    count: 0,
+                    target_system: header.system_id as u8,
+                    target_component: header.component_id,
+                    mission_type: r.mission_type,
+                    opaque_id: 0,
+                })));
+            }
+            MavMessage::MISSION_COUNT(c) => {
+                self.counters.mission_requests += 1;
+                out.push(Reply::Message(MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+                    target_system: header.system_id as u8,
+                    target_component: header.component_id,
+                    mavtype: MavMissionResult::MAV_MISSION_UNSUPPORTED,
+                    mission_type: c.mission_type,
+                    opaque_id: 0,
+                })));
+            }
             _ => self.counters.ignored += 1,
         }
     }
@@ -248,10 +276,10 @@ impl Handler {
                 },
             },
             CommandPlan::SetMessageInterval { message_id, interval_us } => {
-                if schedule.set_interval(message_id, interval_us, now_us) {
-                    (MavResult::MAV_RESULT_ACCEPTED, None)
-                } else {
-                    (MavResult::MAV_RESULT_UNSUPPORTED, None)
+                match schedule.set_interval(message_id, interval_us, now_us) {
+                    Ok(()) => (MavResult::MAV_RESULT_ACCEPTED, None),
+                    Err(IntervalError::NotStreamed) => (MavResult::MAV_RESULT_UNSUPPORTED, None),
+                    Err(IntervalError::BadInterval) => (MavResult::MAV_RESULT_DENIED, None),
                 }
             }
             CommandPlan::SendCapabilities => (MavResult::MAV_RESULT_ACCEPTED, Some(Reply::AutopilotVersion)),

@@ -368,3 +368,30 @@ fn set_message_interval_and_request_message_use_the_link_schedule() {
     assert_eq!(ack_of(&r).result, MavResult::MAV_RESULT_UNSUPPORTED);
     assert_eq!(r.len(), 1);
 }
+
+#[test]
+fn mission_downloads_get_an_empty_plan_and_uploads_a_refusal() {
+    let mut b = Bench::new();
+    for mission_type in [MavMissionType::MAV_MISSION_TYPE_MISSION, MavMissionType::MAV_MISSION_TYPE_FENCE] {
+        let out = b.send(MavMessage::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 1,
+            mission_type,
+        }));
+        let [Reply::Message(MavMessage::MISSION_COUNT(c))] = out.as_slice() else { panic!("{out:?}") };
+        assert_eq!(
+            (c.count, c.mission_type, c.target_system, c.target_component),
+            (0, mission_type, 255, 190)
+        );
+    }
+    let out = b.send(MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+        count: 3,
+        target_system: 1,
+        target_component: 1,
+        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        opaque_id: 0,
+    }));
+    let [Reply::Message(MavMessage::MISSION_ACK(a))] = out.as_slice() else { panic!("{out:?}") };
+    assert_eq!(a.mavtype, MavMissionResult::MAV_MISSION_UNSUPPORTED);
+    assert_eq!(b.handler.counters.mission_requests, 3);
+}

@@ -98,6 +98,15 @@ impl Default for StreamRates {
 /// Highest stream rate accepted, Hz (one message per physics step at 1 kHz).
 pub const MAX_RATE_HZ: f64 = 1000.0;
 
+/// Why a SET_MESSAGE_INTERVAL was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IntervalError {
+    /// The message is not one this autopilot streams (PX4: UNSUPPORTED).
+    NotStreamed,
+    /// The interval is neither −1, 0 nor a positive number (PX4: DENIED).
+    BadInterval,
+}
+
 /// Longest stream interval, µs (one day): longer requests are held to it, so that the
 /// schedule's µs arithmetic cannot overflow.
 pub const MAX_INTERVAL_US: u64 = 86_400_000_000;
@@ -157,11 +166,15 @@ impl StreamSchedule {
     }
 
     /// `MAV_CMD_SET_MESSAGE_INTERVAL` semantics: `-1` disables, `0` restores the default,
-    /// `> 0` sets the interval in µs. Returns `false` for a message that is not streamed
-    /// or an interval that is not a number.
-    pub fn set_interval(&mut self, message_id: u32, interval_us: f32, now_us: u64) -> bool {
+    /// `> 0` sets the interval in µs (at most [`MAX_INTERVAL_US`]).
+    pub fn set_interval(
+        &mut self,
+        message_id: u32,
+        interval_us: f32,
+        now_us: u64,
+    ) -> Result<(), IntervalError> {
         let Some(s) = Stream::from_message_id(message_id) else {
-            return false;
+            return Err(IntervalError::NotStreamed);
         };
         let i = s.index();
         let new = if interval_us == -1.0 {
@@ -171,11 +184,11 @@ impl StreamSchedule {
         } else if interval_us.is_finite() && interval_us > 0.0 {
             Some((interval_us as u64).clamp((1e6 / MAX_RATE_HZ) as u64, MAX_INTERVAL_US))
         } else {
-            return false;
+            return Err(IntervalError::BadInterval);
         };
         self.interval_us[i] = new;
         self.next_due_us[i] = now_us;
-        true
+        Ok(())
     }
 
     /// Current interval of a stream, µs (`None`: disabled).
@@ -216,7 +229,7 @@ mod tests {
     #[test]
     fn a_huge_interval_is_held_to_a_day_and_does_not_wrap() {
         let mut s = StreamSchedule::new(&StreamRates::default(), 0);
-        assert!(s.set_interval(30, 3.0e19, 5_000_000));
+        assert!(s.set_interval(30, 3.0e19, 5_000_000).is_ok());
         assert_eq!(s.interval_of(Stream::from_message_id(30).unwrap()), Some(MAX_INTERVAL_US));
         let mut sent = 0;
         for k in 0..1000u64 {
@@ -249,15 +262,16 @@ mod tests {
     #[test]
     fn set_message_interval_changes_disables_and_restores() {
         let mut sched = StreamSchedule::new(&StreamRates::default(), 0);
-        assert!(sched.set_interval(245, 100_000.0, 0));
+        assert!(sched.set_interval(245, 100_000.0, 0).is_ok());
         assert_eq!(sched.interval_of(Stream::ExtendedSysState), Some(100_000));
         assert_eq!(count_over(&mut sched, Stream::ExtendedSysState, 1_000_000, 1000), 10);
-        assert!(sched.set_interval(245, -1.0, 0));
+        assert!(sched.set_interval(245, -1.0, 0).is_ok());
         assert_eq!(count_over(&mut sched, Stream::ExtendedSysState, 1_000_000, 1000), 0);
-        assert!(sched.set_interval(245, 0.0, 0));
+        assert!(sched.set_interval(245, 0.0, 0).is_ok());
         assert_eq!(sched.interval_of(Stream::ExtendedSysState), Some(500_000));
-        assert!(!sched.set_interval(9999, 1000.0, 0));
-        assert!(!sched.set_interval(245, f32::NAN, 0));
+        assert_eq!(sched.set_interval(9999, 1000.0, 0), Err(IntervalError::NotStreamed));
+        assert_eq!(sched.set_interval(245, f32::NAN, 0), Err(IntervalError::BadInterval));
+        assert_eq!(sched.set_interval(245, -2.0, 0), Err(IntervalError::BadInterval));
     }
 
     #[test]
