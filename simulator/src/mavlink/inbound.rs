@@ -7,7 +7,7 @@
 //! whole position/velocity/acceleration groups selected by its `type_mask`.
 
 use mavlink::dialects::common::{
-    COMMAND_INT_DATA, COMMAND_LONG_DATA, MavCmd, MavResult, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    COMMAND_INT_DATA, COMMAND_LONG_DATA, MavCmd, MavFrame, MavResult, SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use nalgebra::Vector3;
 use neuronav_protocol::px4::{BASE_MODE_CUSTOM_MODE_ENABLED, MAV_FRAME_LOCAL_NED, Px4Mode, type_mask};
@@ -24,6 +24,8 @@ pub struct CommandRequest {
     pub params: [f32; 7],
     pub target_system: u8,
     pub target_component: u8,
+    /// `COMMAND_INT`'s frame of x/y/z; `None` for `COMMAND_LONG` (z in its command's own frame).
+    pub frame: Option<MavFrame>,
 }
 
 impl CommandRequest {
@@ -33,6 +35,7 @@ impl CommandRequest {
             params: [c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7],
             target_system: c.target_system,
             target_component: c.target_component,
+            frame: None,
         }
     }
 
@@ -44,6 +47,7 @@ impl CommandRequest {
             params: [c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z],
             target_system: c.target_system,
             target_component: c.target_component,
+            frame: Some(c.frame),
         }
     }
 }
@@ -82,9 +86,14 @@ pub fn plan_command(req: &CommandRequest, home_alt_amsl_m: f64) -> CommandPlan {
             }
         }
         MavCmd::MAV_CMD_NAV_TAKEOFF => {
-            // Param 7 is AMSL; NaN (MAVSDK) or a value at or below home (pymavlink's 0) means
-            // "use MIS_TAKEOFF_ALT".
-            let above_home = f64::from(p[6]) - home_alt_amsl_m;
+            // Param 7 is AMSL (in a COMMAND_INT with a relative-altitude frame, above home);
+            // NaN (MAVSDK) or a value at or below home (pymavlink's 0) means "use
+            // MIS_TAKEOFF_ALT".
+            let relative = matches!(
+                req.frame,
+                Some(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+            );
+            let above_home = f64::from(p[6]) - if relative { 0.0 } else { home_alt_amsl_m };
             let altitude_m = (p[6].is_finite() && above_home > 0.0).then_some(above_home);
             CommandPlan::Autopilot(AutopilotCommand::Takeoff { altitude_m })
         }

@@ -84,7 +84,7 @@ fn partial_groups_force_empty_masks_other_frames_and_nan_are_refused() {
 }
 
 fn long(command: MavCmd, params: [f32; 7]) -> CommandRequest {
-    CommandRequest { command, params, target_system: 1, target_component: 1 }
+    CommandRequest { command, params, target_system: 1, target_component: 1, frame: None }
 }
 
 #[test]
@@ -114,6 +114,25 @@ fn commands_map_like_px4_with_nan_and_zero_params() {
     assert_eq!(
         plan(MavCmd::MAV_CMD_NAV_TAKEOFF, amsl),
         CommandPlan::Autopilot(A::Takeoff { altitude_m: Some(3.0) })
+    );
+    // COMMAND_INT: z in its frame; relative altitude is above home, global is AMSL.
+    let int_takeoff = |frame: MavFrame, z: f32| {
+        let mut p = [f32::NAN; 7];
+        p[6] = z;
+        let req = CommandRequest { frame: Some(frame), ..long(MavCmd::MAV_CMD_NAV_TAKEOFF, p) };
+        plan_command(&req, 488.0)
+    };
+    assert_eq!(
+        int_takeoff(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT, 10.0),
+        CommandPlan::Autopilot(A::Takeoff { altitude_m: Some(10.0) })
+    );
+    assert_eq!(
+        int_takeoff(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 10.0),
+        CommandPlan::Autopilot(A::Takeoff { altitude_m: Some(10.0) })
+    );
+    assert_eq!(
+        int_takeoff(MavFrame::MAV_FRAME_GLOBAL, 498.0),
+        CommandPlan::Autopilot(A::Takeoff { altitude_m: Some(10.0) })
     );
     assert_eq!(plan(MavCmd::MAV_CMD_NAV_LAND, nan), CommandPlan::Autopilot(A::Land));
     assert_eq!(plan(MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, nan), CommandPlan::Autopilot(A::ReturnToLaunch));
