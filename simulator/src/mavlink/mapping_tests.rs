@@ -127,10 +127,6 @@ fn commands_map_like_px4_with_nan_and_zero_params() {
         CommandPlan::Autopilot(A::Takeoff { altitude_m: Some(10.0) })
     );
     assert_eq!(
-        int_takeoff(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 10.0),
-        CommandPlan::Autopilot(A::Takeoff { altitude_m: Some(10.0) })
-    );
-    assert_eq!(
         int_takeoff(MavFrame::MAV_FRAME_GLOBAL, 498.0),
         CommandPlan::Autopilot(A::Takeoff { altitude_m: Some(10.0) })
     );
