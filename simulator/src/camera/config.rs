@@ -272,6 +272,8 @@ mod tests {
             ("[dvs]\nbogus = 1\n", "bogus"),
             ("[dvs]\nbatch_span_us = 0\n", "batch_span_us"),
             ("[dvs.model]\nthreshold_on = -0.2\n", "threshold_on"),
+            // f32 steps of 1e-8 vanish: a pixel would fire 10 000 times per change.
+            ("[dvs.model]\nthreshold_off = 1e-8\n", "threshold_off"),
             ("[dvs.camera]\nwidth = 1\n", "image size"),
             ("[dvs.render]\nmin_rate_hz = 0.0\n", "min_rate_hz"),
             ("[dvs.render]\nmax_gate_px_per_step = 0.0\n", "max_gate_px_per_step"),

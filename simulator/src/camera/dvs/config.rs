@@ -59,14 +59,16 @@ impl DvsConfig {
     }
 
     pub fn validate(&self) -> Result<(), String> {
-        let pos = |name: &str, v: f64| {
-            if v.is_finite() && v > 0.0 { Ok(()) } else { Err(format!("{name} must be > 0, got {v}")) }
-        };
         let non_neg = |name: &str, v: f64| {
             if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(format!("{name} must be ≥ 0, got {v}")) }
         };
-        pos("threshold_on", self.threshold_on)?;
-        pos("threshold_off", self.threshold_off)?;
+        // Below THRESHOLD_MIN a step of C can vanish in f32 rounding (`L_ref + C == L_ref`):
+        // a pixel would then give its MAX_CROSSINGS events at every change.
+        for (name, c) in [("threshold_on", self.threshold_on), ("threshold_off", self.threshold_off)] {
+            if !(c.is_finite() && c >= THRESHOLD_MIN) {
+                return Err(format!("{name} must be ≥ {THRESHOLD_MIN} (ln units), got {c}"));
+            }
+        }
         non_neg("threshold_sigma", self.threshold_sigma)?;
         non_neg("shot_noise_rate_hz", self.shot_noise_rate_hz)?;
         non_neg("leak_rate_hz", self.leak_rate_hz)?;

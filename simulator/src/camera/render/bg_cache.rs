@@ -107,7 +107,8 @@ impl BgCache {
         for (j, (&e, &z)) in self.row_epoch.iter().zip(&self.row_min_depth_m).enumerate() {
             let (angle, moved, same) = self.terms[e as usize];
             let px = f_px * (angle + moved / (z as f64).max(1e-3));
-            if px > tol_px || (tol_px == 0.0 && !same) {
+            // NaN (a non-finite pose, cached or new) counts as stale.
+            if px.is_nan() || px > tol_px || (tol_px == 0.0 && !same) {
                 count += 1;
                 let j = j as u32;
                 match out.last_mut() {

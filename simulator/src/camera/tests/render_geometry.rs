@@ -518,3 +518,22 @@ fn a_drifting_camera_re_renders_the_near_rows_of_the_background_first() {
     assert!(bottom > top && top > 0, "bottom row {bottom}×, top row {top}×");
     assert!(stats.bg_rows < (bottom as u64) * h as u64 * 3 / 4, "{} rows in all", stats.bg_rows);
 }
+
+/// A non-finite pose renders nothing useful, but once the pose is finite again the image is
+/// what a fresh renderer gives: the cache must not keep the non-finite pose as up to date.
+#[test]
+fn a_non_finite_pose_does_not_freeze_the_background() {
+    let cam = CameraModel::davis346();
+    let scene = ring_scene(Vector3::new(3.0, 0.0, -1.5));
+    let good = cam.pose_in_world(&hovering(Vector3::new(0.0, 0.0, -1.5)));
+    let mut fresh = Renderer::new(cam, 0.05);
+    fresh.render(&good, &scene);
+    let mut r = Renderer::new(cam, 0.05);
+    r.render(&cam.pose_in_world(&hovering(Vector3::new(f64::NAN, 0.0, -1.5))), &scene);
+    for _ in 0..3 {
+        r.render(&good, &scene);
+    }
+    let finite = |f: &Frame| f.depth_m.iter().filter(|d| d.is_finite()).count();
+    assert!(finite(fresh.frame()) > 10_000, "the floor is in view");
+    assert_eq!(image(r.frame()), image(fresh.frame()));
+}
