@@ -83,6 +83,14 @@ impl EventBatcher {
         }
     }
 
+    /// Starts the batches afresh at the one containing `t_us` (after a gap in the samples),
+    /// dropping any pending event; `seq` goes on.
+    pub fn restart_at(&mut self, t_us: u64) {
+        let span_us = self.span_us as u64;
+        self.next_start_us = t_us / span_us * span_us;
+        self.pending.clear();
+    }
+
     /// Where the emulator appends its events (any order, times ≥ the next batch's start).
     pub fn pending_mut(&mut self) -> &mut Vec<RawEvent> {
         &mut self.pending

@@ -277,6 +277,15 @@ impl DvsEmulator {
         &self.cfg
     }
 
+    /// Forgets the last sample: the next [`Self::process`] only initialises the references,
+    /// as the first one does (after a gap no interpolation can bridge). Thresholds, the
+    /// noise's random stream and the counters stay.
+    pub fn restart(&mut self) {
+        self.t_last_us = None;
+        self.active.clear();
+        self.last_ev_us.fill(NEVER);
+    }
+
     pub fn stats(&self) -> DvsStats {
         self.stats
     }

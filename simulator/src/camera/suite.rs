@@ -6,8 +6,12 @@
 //! attitude) and placing the gates exactly at each sample's time. An event batch is released
 //! by the step whose sample reaches its end, so by default it comes out up to one render
 //! interval late (at most 5 ms at the 200 Hz floor); `render.sample_at_batch_end = true` adds
-//! a sample at every batch end to release each batch on time. When due, it also captures a depth image. Pure: no
-//! clock, no I/O; the same seed, config and inputs give the same outputs.
+//! a sample at every batch end to release each batch on time. When due, it also captures a
+//! depth image. A step whose time does not advance, or whose time or state is not finite, is
+//! skipped and counted; a gap between steps longer than twice the longest render interval
+//! (and 1 s) is not followed: the events so far are released and both cameras start afresh
+//! (counted as a gap; the batches' `seq` goes on, their times jump). Pure: no clock, no I/O;
+//! the same seed, config and inputs give the same outputs.
 
 use neuronav_protocol::depth::DepthImageHeader;
 
@@ -43,6 +47,11 @@ pub struct SuiteStats {
     pub depth_frames: u64,
     pub batches: u64,
     pub events: u64,
+    /// Steps ignored: time not after the previous step's, or a non-finite time or state.
+    pub skipped_steps: u64,
+    /// Gaps between steps longer than the suite follows (see [`SensorSuite::step`]): the
+    /// sensors restarted after each.
+    pub gaps: u64,
     pub dvs: DvsStats,
     pub render: RenderStats,
 }
@@ -67,6 +76,8 @@ pub struct SensorSuite {
     next_sample_us: u64,
     depth_next_us: u64,
     depth_spare: Vec<u16>,
+    /// Longest gap between steps the sensors follow, µs.
+    max_gap_us: u64,
     stats: SuiteStats,
 }
 
@@ -79,9 +90,14 @@ impl std::fmt::Debug for SensorSuite {
     }
 }
 
-/// Seconds → whole µs.
-fn to_us(t_s: f64) -> u64 {
-    (t_s.max(0.0) * 1e6).round() as u64
+/// Seconds → whole µs; `None` for a time that is not finite, negative or beyond ~10⁵ years.
+fn to_us(t_s: f64) -> Option<u64> {
+    (t_s.is_finite() && (0.0..4e12).contains(&t_s)).then(|| (t_s * 1e6).round() as u64)
+}
+
+fn state_is_finite(s: &VehicleState) -> bool {
+    let q = s.att_frd_to_ned.quaternion();
+    s.pos_ned.iter().chain(&s.vel_ned).chain(&s.omega_frd).chain(q.coords.iter()).all(|v| v.is_finite())
 }
 
 impl SensorSuite {
@@ -119,6 +135,8 @@ impl SensorSuite {
             next_sample_us: 0,
             depth_next_us: 0,
             depth_spare: Vec::new(),
+            // Twice the longest render interval the scheduler may pick, and at least 1 s.
+            max_gap_us: (2e6 / cfg.dvs.render.min_rate_hz).max(1e6) as u64,
             stats: SuiteStats::default(),
         })
     }
@@ -158,10 +176,23 @@ impl SensorSuite {
         if let Some((_, v)) = out.depth.take() {
             self.depth_spare = v;
         }
-        let t_us = to_us(t_s);
+        let Some(t_us) = to_us(t_s).filter(|_| state_is_finite(state)) else {
+            self.stats.skipped_steps += 1;
+            return;
+        };
         let (t_prev_us, prev_state) = match self.prev {
-            Some((t, s)) if t_us > t => (t, s),
-            Some(_) => return, // time did not advance
+            Some((t, _)) if t_us <= t => {
+                self.stats.skipped_steps += 1; // time did not advance
+                return;
+            }
+            Some((t, _)) if t_us - t > self.max_gap_us => {
+                // Not a motion the sensors can follow (the simulation was paused or reset):
+                // the events so far go out, and both cameras start afresh here.
+                self.stats.gaps += 1;
+                self.restart(t_us, state, world, out);
+                (t_us, *state)
+            }
+            Some((t, s)) => (t, s),
             None => {
                 self.start(t_us, state, world);
                 (t_us, *state)
@@ -198,6 +229,18 @@ impl SensorSuite {
         self.prev = Some((t_us, *state));
     }
 
+    /// After a gap too long to follow: releases every event so far (the batch the last
+    /// sample fell in included), then starts the cameras afresh at `t_us`, the batches'
+    /// `seq` going on.
+    fn restart(&mut self, t_us: u64, state: &VehicleState, world: &World, out: &mut SensorOutputs) {
+        if let Some(h) = &mut self.dvs {
+            let span_us = self.cfg.dvs.batch_span_us.max(1) as u64;
+            h.batcher.drain_complete((self.t_render_us / span_us + 1) * span_us, &mut out.event_batches);
+            h.emulator.restart();
+        }
+        self.start(t_us, state, world);
+    }
+
     fn start(&mut self, t_us: u64, state: &VehicleState, world: &World) {
         self.scene.update_from_world(world, t_us as f64 * 1e-6);
         self.t_render_us = t_us;
@@ -207,12 +250,7 @@ impl SensorSuite {
             h.renderer.render(&pose, &self.scene);
             let (frame, changed) = h.renderer.output();
             h.emulator.process(t_us, frame, changed, h.batcher.pending_mut());
-            h.batcher = EventBatcher::new(
-                self.dvs_model.width as u16,
-                self.dvs_model.height as u16,
-                self.cfg.dvs.batch_span_us,
-                t_us,
-            );
+            h.batcher.restart_at(t_us);
             self.stats.dvs_renders += 1;
             self.next_sample_us = next_sample_us(h, &self.dvs_model, &self.cfg, state, &self.scene, t_us);
         }
@@ -230,9 +268,8 @@ impl SensorSuite {
             return;
         }
         let period_us = (1e6 / self.cfg.depth.rate_hz).round().max(1.0) as u64;
-        while self.depth_next_us <= t_us {
-            self.depth_next_us += period_us;
-        }
+        // The first capture time after `t_us` (frames missed by a long step are skipped).
+        self.depth_next_us += ((t_us - self.depth_next_us) / period_us + 1) * period_us;
         self.scene.update_from_world(world, t_us as f64 * 1e-6);
         let pose = cam.model().pose_in_world(state);
         let mut buf = std::mem::take(&mut self.depth_spare);

@@ -192,6 +192,8 @@ impl SensorPublisher {
         map.insert("sensor_events".to_owned(), s.events);
         map.insert("sensor_batches".to_owned(), s.batches);
         map.insert("sensor_depth_frames".to_owned(), s.depth_frames);
+        map.insert("sensor_skipped_steps".to_owned(), s.skipped_steps);
+        map.insert("sensor_gaps".to_owned(), s.gaps);
         let dropped = counters.dropped_total();
         let health = Health {
             t_us,
@@ -353,7 +355,11 @@ mod tests {
         let cfg = ZenohConfig::default();
         let counters = Arc::new(Counters::default());
         let (tx, ends) = super::super::session::queues(&cfg, counters.clone());
-        let suite = SensorSuite::new(&SensorsConfig::default(), 3).unwrap();
+        // The sensors skip a non-finite state (counted); without the event camera the truth
+        // is still due every batch span, so it meets the NaN.
+        let mut sensors = SensorsConfig::default();
+        sensors.dvs.enabled = false;
+        let suite = SensorSuite::new(&sensors, 3).unwrap();
         let mut p = SensorPublisher::new(suite, tx, Arc::new(StatusBoard::new_for_tests()), &cfg);
         let world =
             World::new(&WorldConfig { gates: vec![GateConfig::at_depth(3.0)], ..WorldConfig::default() })
@@ -365,6 +371,7 @@ mod tests {
             }
             p.publish_step(k * 1000, &state, &world, 0.0, || "test".to_owned());
         }
+        assert_eq!(p.suite().stats().skipped_steps, 20);
         let truth = drain(&ends[Stream::Truth.index()].0);
         assert!(!truth.is_empty());
         for t in &truth {

@@ -7,7 +7,7 @@ use neuronav_protocol::events::{EventBatchView, encode_event_batch};
 use super::hovering;
 use crate::camera::bbox::gate_bbox_px;
 use crate::camera::config::{DvsPreset, SensorsConfig};
-use crate::camera::suite::{SensorOutputs, SensorSuite};
+use crate::camera::suite::{SensorOutputs, SensorSuite, SuiteStats};
 use crate::world::{GateConfig, WallConfig, World, WorldConfig};
 
 fn world(speed_m_s: f64, depth_m: f64) -> World {
@@ -250,4 +250,56 @@ fn vector_versions_give_the_same_bits_as_the_baseline() {
     assert_eq!(ev_base, ev, "events differ");
     assert_eq!(depth_base.len(), depth.len());
     assert!(depth_base == depth, "depth images differ");
+}
+
+/// Times that do not advance, are not finite, or come with a non-finite state are skipped
+/// and counted; a gap longer than the sensors can follow restarts them, with the events so
+/// far released, `seq` going on and no batch for the gap.
+#[test]
+fn bad_times_are_skipped_and_a_long_gap_restarts_the_sensors() {
+    let cfg = SensorsConfig::default();
+    let mut w = world(4.0, 2.0);
+    let st = hovering(Vector3::new(0.0, 0.0, -1.5));
+    let mut suite = SensorSuite::new(&cfg, 2).unwrap();
+    let mut out = SensorOutputs::default();
+    let mut batches = Vec::new();
+    let mut step = |t: f64, s: &crate::vehicle::VehicleState, batches: &mut Vec<_>| {
+        if t.is_finite() {
+            w.advance_to(t);
+        }
+        suite.step(t, s, &w, &mut out);
+        batches.extend(out.event_batches.iter().map(|(h, ev)| (*h, ev.len())));
+        suite.stats()
+    };
+    for k in 0..=100 {
+        step(k as f64 * 1e-3, &st, &mut batches);
+    }
+    let mut nan_state = st;
+    nan_state.pos_ned.x = f64::NAN;
+    let mut skipped = 0;
+    for (t, s) in
+        [(0.1, &st), (0.05, &st), (f64::NAN, &st), (f64::INFINITY, &st), (-1.0, &st), (0.101, &nan_state)]
+    {
+        skipped = step(t, s, &mut batches).skipped_steps;
+    }
+    assert_eq!(skipped, 6);
+    let before = batches.len();
+    // An hour later, then 100 ms more.
+    let mut s = SuiteStats::default();
+    for k in 0..=100 {
+        s = step(3600.0 + k as f64 * 1e-3, &st, &mut batches);
+    }
+    assert_eq!(s.gaps, 1);
+    assert!(batches.len() < before + 110, "no batches for the gap: {} then {}", before, batches.len());
+    for (k, (h, _)) in batches.iter().enumerate() {
+        assert_eq!(h.seq, k as u32, "seq goes on across the gap");
+    }
+    let after: Vec<_> = batches[before..].iter().filter(|(h, _)| h.t_start_us >= 3_600_000_000).collect();
+    assert_eq!(after[0].0.t_start_us, 3_600_000_000, "batches start afresh at the restart");
+    assert!(
+        after.windows(2).all(|p| p[1].0.t_start_us == p[0].0.t_start_us + 1000),
+        "and tile time from there"
+    );
+    assert!(after.iter().map(|(_, n)| n).sum::<usize>() > 100, "the moving gate makes events again");
+    assert!(s.dvs.signal_events > 0 && s.depth_frames >= 8, "{s:?}");
 }
