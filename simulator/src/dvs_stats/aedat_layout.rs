@@ -8,8 +8,9 @@
 //! data table at the header's `file_data_position` (−1 when the recorder never wrote one).
 //!
 //! Here the header length is bounded and the header verified with the checked
-//! `size_prefixed_root_as_ioheader` (the length is the flatbuffer's size prefix); then the packet framing is walked (lengths only, nothing decoded) to
-//! find where the complete packets end. A file that ends before the data table, or in the
+//! `size_prefixed_root_as_ioheader` (the length is the flatbuffer's size prefix); then the
+//! packet framing is walked (lengths only, nothing decoded) to find where the complete
+//! packets end. A file that ends before the data table, or in the
 //! middle of a packet, is *truncated*: the complete packets are still read and the truncation
 //! is reported. A packet that runs into the data table is corruption and an error.
 
