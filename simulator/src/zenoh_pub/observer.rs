@@ -265,6 +265,24 @@ mod tests {
         rx.try_iter().collect()
     }
 
+    /// A publisher of `sensors` (seed 3) on local queues only, with its queues' ends and
+    /// counters.
+    fn publisher(
+        cfg: &ZenohConfig,
+        sensors: &SensorsConfig,
+    ) -> (SensorPublisher, super::super::session::QueueEnds, Arc<Counters>) {
+        let counters = Arc::new(Counters::default());
+        let (tx, ends) = super::super::session::queues(cfg, counters.clone());
+        let suite = SensorSuite::new(sensors, 3).unwrap();
+        (SensorPublisher::new(suite, tx, Arc::new(StatusBoard::new_for_tests()), cfg), ends, counters)
+    }
+
+    /// The default world with one still gate `depth_m` ahead.
+    fn one_gate(depth_m: f64) -> World {
+        World::new(&WorldConfig { gates: vec![GateConfig::at_depth(depth_m)], ..WorldConfig::default() })
+            .unwrap()
+    }
+
     /// 100 ms of a moving gate seen by a camera standing still: every queued message decodes
     /// with the protocol crate, batches tile time, truth follows every batch.
     #[test]
@@ -325,15 +343,10 @@ mod tests {
     /// With the event camera disabled the truth still comes, every batch span.
     #[test]
     fn truth_comes_without_the_event_camera() {
-        let cfg = ZenohConfig::default();
-        let (tx, ends) = super::super::session::queues(&cfg, Arc::new(Counters::default()));
         let mut sensors = SensorsConfig::default();
         sensors.dvs.enabled = false;
-        let suite = SensorSuite::new(&sensors, 3).unwrap();
-        let mut p = SensorPublisher::new(suite, tx, Arc::new(StatusBoard::new_for_tests()), &cfg);
-        let world =
-            World::new(&WorldConfig { gates: vec![GateConfig::at_depth(3.0)], ..WorldConfig::default() })
-                .unwrap();
+        let (mut p, ends, _) = publisher(&ZenohConfig::default(), &sensors);
+        let world = one_gate(3.0);
         let state = VehicleState::at_rest(nalgebra::Vector3::new(0.0, 0.0, -1.5));
         for k in 0..=50u64 {
             p.publish_step(k * 1000, &state, &world, 0.0, || "test".to_owned());
@@ -352,18 +365,12 @@ mod tests {
     /// subscriber could decode: it is counted as an encode error; the rest carries on.
     #[test]
     fn non_finite_truth_is_counted_and_not_sent() {
-        let cfg = ZenohConfig::default();
-        let counters = Arc::new(Counters::default());
-        let (tx, ends) = super::super::session::queues(&cfg, counters.clone());
         // The sensors skip a non-finite state (counted); without the event camera the truth
         // is still due every batch span, so it meets the NaN.
         let mut sensors = SensorsConfig::default();
         sensors.dvs.enabled = false;
-        let suite = SensorSuite::new(&sensors, 3).unwrap();
-        let mut p = SensorPublisher::new(suite, tx, Arc::new(StatusBoard::new_for_tests()), &cfg);
-        let world =
-            World::new(&WorldConfig { gates: vec![GateConfig::at_depth(3.0)], ..WorldConfig::default() })
-                .unwrap();
+        let (mut p, ends, counters) = publisher(&ZenohConfig::default(), &sensors);
+        let world = one_gate(3.0);
         for k in 0..=40u64 {
             let mut state = VehicleState::at_rest(nalgebra::Vector3::new(0.0, 0.0, -1.5));
             if k > 20 {
@@ -386,14 +393,10 @@ mod tests {
     #[test]
     fn truth_gives_the_vehicle_at_its_batch_end_however_late_the_batch_is_released() {
         let cfg = ZenohConfig { truth_queue: 1024, ..ZenohConfig::default() };
-        let (tx, ends) = super::super::session::queues(&cfg, Arc::new(Counters::default()));
-        let suite = SensorSuite::new(&SensorsConfig::default(), 3).unwrap();
-        let mut p = SensorPublisher::new(suite, tx, Arc::new(StatusBoard::new_for_tests()), &cfg);
+        let (mut p, ends, _) = publisher(&cfg, &SensorsConfig::default());
         // A still gate far off: the render rate stays near its 200 Hz floor, samples ~5 ms
         // (five steps) apart, while the vehicle flies East at 5 m/s.
-        let mut world =
-            World::new(&WorldConfig { gates: vec![GateConfig::at_depth(6.0)], ..WorldConfig::default() })
-                .unwrap();
+        let mut world = one_gate(6.0);
         let east_m_s = 5.0;
         for k in 0..=200u64 {
             let t_us = k * 1000;
