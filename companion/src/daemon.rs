@@ -76,14 +76,15 @@ impl Daemon {
                         Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
                         Err(e) => return Err(e.into()),
                     };
-                    parse_datagram(&buf[..len], &mut frames);
-                    tracker.count_datagram(frames.len());
+                    let parsed = parse_datagram(&buf[..len], &mut frames);
+                    tracker.count_datagram(parsed);
                     let t_s = start.elapsed().as_secs_f64();
                     for (header, msg) in &frames {
-                        if header.system_id == u32::from(m.autopilot_system_id) && matches!(msg, MavMessage::HEARTBEAT(_)) {
+                        // The reply address is the autopilot's: a HEARTBEAT the tracker
+                        // follows, not one from a camera or gimbal of the same system.
+                        if tracker.on_message(t_s, header, msg, &mut events) {
                             peer = Some(from);
                         }
-                        tracker.on_message(t_s, header, msg, &mut events);
                     }
                     for ev in events.drain(..) {
                         log_event(ev);
@@ -159,6 +160,21 @@ mod tests {
         buf
     }
 
+    fn camera_heartbeat() -> Vec<u8> {
+        let msg = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: MavType::MAV_TYPE_CAMERA,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        });
+        let mut buf = Vec::new();
+        mavlink::write_v2_msg(&mut buf, MavHeader { system_id: 1, component_id: 100, sequence: 0 }, &msg)
+            .unwrap();
+        buf
+    }
+
     #[tokio::test]
     async fn answers_the_autopilot_with_its_own_heartbeat_and_survives_garbage() {
         let mut cfg = CompanionConfig::default();
@@ -174,6 +190,10 @@ mod tests {
         let autopilot = UdpSocket::bind("127.0.0.1:0").await.unwrap();
         autopilot.send_to(&[0xFD, 0xFF, 0x00, 0x42], addr).await.unwrap();
         autopilot.send_to(&autopilot_heartbeat(), addr).await.unwrap();
+        // A camera of the same system, from another port, after the autopilot: the companion
+        // must keep answering the autopilot.
+        let camera = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        camera.send_to(&camera_heartbeat(), addr).await.unwrap();
 
         let mut buf = [0u8; 512];
         let (len, _) = tokio::time::timeout(Duration::from_secs(5), autopilot.recv_from(&mut buf))
@@ -190,7 +210,7 @@ mod tests {
 
         stop_tx.send(()).unwrap();
         let summary = tokio::time::timeout(Duration::from_secs(5), task).await.unwrap().unwrap().unwrap();
-        assert_eq!(summary.link.datagrams, 2);
+        assert_eq!(summary.link.datagrams, 3);
         assert_eq!(summary.link.garbage_datagrams, 1);
         assert_eq!(summary.link.heartbeats, 1);
         assert!(summary.heartbeats_sent >= 1);

@@ -7,6 +7,7 @@
 //! in [`crate::daemon`].
 
 use mavlink::dialects::common::{MavAutopilot, MavMessage, MavModeFlag};
+use mavlink::error::MessageReadError;
 use mavlink::{MavHeader, MavlinkReader, MavlinkVersion};
 use neuronav_protocol::px4::Px4Mode;
 
@@ -45,6 +46,9 @@ pub struct LinkCounters {
     pub garbage_datagrams: u64,
     /// Valid frames from systems other than the followed autopilot.
     pub foreign_messages: u64,
+    /// CRC-valid frames whose payload the dialect cannot decode (e.g. an enum value newer
+    /// than it); skipped, the rest of their datagram still read.
+    pub undecodable_messages: u64,
 }
 
 /// Follows one autopilot's HEARTBEATs.
@@ -77,24 +81,25 @@ impl AutopilotTracker {
         self.counters
     }
 
-    /// Feed one decoded message received at `t_s`; returns the changes it caused.
+    /// Feed one decoded message received at `t_s`, appending the changes it caused to
+    /// `events`; true if it was a HEARTBEAT of the followed autopilot.
     pub fn on_message(
         &mut self,
         t_s: f64,
         header: &MavHeader,
         msg: &MavMessage,
         events: &mut Vec<LinkEvent>,
-    ) {
+    ) -> bool {
         self.counters.messages += 1;
         if header.system_id != u32::from(self.autopilot_system_id) {
             self.counters.foreign_messages += 1;
-            return;
+            return false;
         }
-        let MavMessage::HEARTBEAT(hb) = msg else { return };
+        let MavMessage::HEARTBEAT(hb) = msg else { return false };
         // Only the autopilot component counts (MAVSDK's rule): a camera or gimbal on the
         // same system also sends HEARTBEATs.
         if hb.autopilot == MavAutopilot::MAV_AUTOPILOT_INVALID {
-            return;
+            return false;
         }
         self.counters.heartbeats += 1;
         self.last_heartbeat_s = Some(t_s);
@@ -114,6 +119,7 @@ impl AutopilotTracker {
                 }
             }
         }
+        true
     }
 
     /// Advance the clock to `t_s`; reports [`LinkEvent::Lost`] once when the HEARTBEAT stops.
@@ -126,25 +132,43 @@ impl AutopilotTracker {
         None
     }
 
-    /// Count one received datagram and how many valid messages it held.
-    pub fn count_datagram(&mut self, valid_messages: usize) {
+    /// Count one received datagram, as [`parse_datagram`] found it.
+    pub fn count_datagram(&mut self, parsed: Parsed) {
         self.counters.datagrams += 1;
-        if valid_messages == 0 {
+        self.counters.undecodable_messages += parsed.undecodable as u64;
+        if parsed.valid == 0 {
             self.counters.garbage_datagrams += 1;
         }
     }
 }
 
+/// What [`parse_datagram`] found in one datagram.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Parsed {
+    /// Frames decoded.
+    pub valid: usize,
+    /// CRC-valid frames whose payload did not decode (skipped).
+    pub undecodable: usize,
+}
+
 /// Decode every valid MAVLink v2 frame in one datagram into `out` (cleared first). Bytes
-/// that are not a valid frame (garbage, bad CRC, unknown message ids) are skipped.
-pub fn parse_datagram(bytes: &[u8], out: &mut Vec<(MavHeader, MavMessage)>) {
+/// that are not a valid frame (garbage, bad CRC, unknown message ids) are skipped, and so is
+/// a CRC-valid frame whose payload does not decode: the frames after it are still read.
+pub fn parse_datagram(bytes: &[u8], out: &mut Vec<(MavHeader, MavMessage)>) -> Parsed {
     out.clear();
     let mut reader = MavlinkReader::new(bytes);
-    // The reader resynchronises on the next start byte after a bad frame and reports
-    // end of input as an error, which ends the loop.
-    while let Ok(frame) = reader.read_message::<MavMessage>(MavlinkVersion::V2) {
-        out.push(frame);
+    let mut undecodable = 0;
+    // The reader resynchronises on the next start byte after a bad frame, consumes a frame
+    // it could not decode, and reports the end of input as an I/O error. Every call
+    // consumes at least one byte: the bound only guards against a reader that would not.
+    for _ in 0..=bytes.len() {
+        match reader.read_message::<MavMessage>(MavlinkVersion::V2) {
+            Ok(frame) => out.push(frame),
+            Err(MessageReadError::Parse(_)) => undecodable += 1,
+            Err(_) => break,
+        }
     }
+    Parsed { valid: out.len(), undecodable }
 }
 
 #[cfg(test)]
@@ -229,5 +253,25 @@ mod tests {
         assert_eq!(out.len(), 2, "two valid frames survive, the corrupt one is dropped");
         parse_datagram(&[0xFF; 64], &mut out);
         assert!(out.is_empty());
+    }
+
+    /// A CRC-valid frame the dialect cannot decode (a MAV_TYPE newer than it) is skipped and
+    /// counted; the HEARTBEAT after it in the same datagram still arrives.
+    #[test]
+    fn an_undecodable_frame_does_not_hide_the_rest_of_its_datagram() {
+        let hb = heartbeat(Px4Mode::Offboard.custom_mode(), true);
+        let mut odd = frame(1, &hb);
+        odd[10 + 4] = 250; // payload byte 4: mavtype
+        let len = odd.len();
+        let crc = mavlink::calculate_crc(&odd[1..len - 2], 50); // HEARTBEAT's CRC_EXTRA
+        odd[len - 2..].copy_from_slice(&crc.to_le_bytes());
+        let mut bytes = odd;
+        bytes.extend(frame(1, &hb));
+        let mut out = Vec::new();
+        assert_eq!(parse_datagram(&bytes, &mut out), Parsed { valid: 1, undecodable: 1 });
+        assert_eq!(out[0].1, hb);
+        let mut t = AutopilotTracker::new(1, 3.0);
+        t.count_datagram(Parsed { valid: 1, undecodable: 1 });
+        assert_eq!((t.counters().undecodable_messages, t.counters().garbage_datagrams), (1, 0));
     }
 }
