@@ -145,34 +145,40 @@ mod tests {
     use super::*;
     use neuronav_protocol::px4::Px4Mode;
 
-    fn autopilot_heartbeat() -> Vec<u8> {
-        let msg = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-            custom_mode: Px4Mode::AutoLoiter.custom_mode(),
-            mavtype: MavType::MAV_TYPE_QUADROTOR,
-            autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
-            base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-            system_status: MavState::MAV_STATE_STANDBY,
-            mavlink_version: 3,
-        });
+    /// A HEARTBEAT from component `component_id` of system 1, encoded.
+    fn heartbeat_from(component_id: u8, hb: HEARTBEAT_DATA) -> Vec<u8> {
         let mut buf = Vec::new();
-        mavlink::write_v2_msg(&mut buf, MavHeader { system_id: 1, component_id: 1, sequence: 0 }, &msg)
-            .unwrap();
+        let header = MavHeader { system_id: 1, component_id, sequence: 0 };
+        mavlink::write_v2_msg(&mut buf, header, &MavMessage::HEARTBEAT(hb)).unwrap();
         buf
     }
 
+    fn autopilot_heartbeat() -> Vec<u8> {
+        heartbeat_from(
+            1,
+            HEARTBEAT_DATA {
+                custom_mode: Px4Mode::AutoLoiter.custom_mode(),
+                mavtype: MavType::MAV_TYPE_QUADROTOR,
+                autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+                base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                system_status: MavState::MAV_STATE_STANDBY,
+                mavlink_version: 3,
+            },
+        )
+    }
+
+    /// A camera of the same system: not an autopilot.
     fn camera_heartbeat() -> Vec<u8> {
-        let msg = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-            custom_mode: 0,
-            mavtype: MavType::MAV_TYPE_CAMERA,
-            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-            base_mode: MavModeFlag::empty(),
-            system_status: MavState::MAV_STATE_ACTIVE,
-            mavlink_version: 3,
-        });
-        let mut buf = Vec::new();
-        mavlink::write_v2_msg(&mut buf, MavHeader { system_id: 1, component_id: 100, sequence: 0 }, &msg)
-            .unwrap();
-        buf
+        heartbeat_from(
+            100,
+            HEARTBEAT_DATA {
+                mavtype: MavType::MAV_TYPE_CAMERA,
+                autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+                base_mode: MavModeFlag::empty(),
+                system_status: MavState::MAV_STATE_ACTIVE,
+                ..HEARTBEAT_DATA::DEFAULT
+            },
+        )
     }
 
     #[tokio::test]
