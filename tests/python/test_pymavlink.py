@@ -267,6 +267,7 @@ def test_ctrl_c_stops_cleanly_with_a_summary(sim):
 
 PRFLT_S = 3.0  # COM_DISARM_PRFLT for the clock test: disarm when armed this long on the ground
 STEP_S = 0.001  # the default scenario's physics step
+MAX_LAG_S = 0.25  # the simulator's default [clock] max_lag_s: behind by more is a counted slip
 
 
 @pytest.mark.parametrize("clock, factor", [("realtime", 1.0), ("accelerated:4", 4.0), ("afap", None)])
@@ -329,13 +330,17 @@ def test_clock_modes_pace_simulated_time_and_the_autopilot_runs_on_it(sim_factor
     for c in counters:
         assert c["sim_s"] <= factor * c["wall_s"] + tol, c
     assert summary["sim_time_s"] <= factor * summary["wall_time_s"] + tol, summary
-    # ... and falls behind only where it says so: until its first slip (the loop fell more
-    # than max_lag_s behind and gave up catching up) it is on the clock, and between lines
-    # with the same slip count it advances at exactly `factor`.
+    # ... and falls behind only as far as it says: until its first slip it is never more than
+    # max_lag_s of wall time behind the clock (further, and the loop gives up catching up and
+    # counts a slip), and between lines with the same slip count it keeps the pace within
+    # that lag. How close it keeps to the clock below the lag depends on the machine: not
+    # asserted.
+    lag = MAX_LAG_S * factor + tol
     for c in counters:
         if c["clock_slips"] == 0:
-            assert c["sim_s"] == pytest.approx(factor * c["wall_s"], abs=tol), c
+            assert factor * c["wall_s"] - c["sim_s"] <= lag, c
     for a, b in zip(counters, counters[1:]):
         assert b["clock_slips"] >= a["clock_slips"]
         if b["clock_slips"] == a["clock_slips"]:
-            assert b["sim_s"] - a["sim_s"] == pytest.approx(factor * (b["wall_s"] - a["wall_s"]), abs=tol), (a, b)
+            gained, paced = b["sim_s"] - a["sim_s"], factor * (b["wall_s"] - a["wall_s"])
+            assert abs(gained - paced) <= lag, (a, b)
