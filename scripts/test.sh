@@ -21,5 +21,5 @@ echo "== fuzz target builds"
 cargo build --release --locked --manifest-path protocol/fuzz/Cargo.toml
 
 echo "== python end-to-end tests"
-scripts/python-env.sh
-NEURONAV_BIN_DIR="$PWD/target/release" .venv/bin/python -m pytest tests/python -v "$@"
+venv="$(scripts/python-env.sh | tail -n 1)"   # honours VENV=/some/dir
+NEURONAV_BIN_DIR="$PWD/target/release" "$venv/bin/python" -m pytest tests/python -v "$@"

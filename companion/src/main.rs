@@ -9,9 +9,10 @@ use neuronav_companion::CompanionConfig;
 use neuronav_companion::daemon::Daemon;
 use tracing::info;
 
-/// neuronav companion: flies a drone through moving gates with an event camera.
+/// neuronav companion: the companion-computer daemon. It keeps the MAVLink link to the
+/// autopilot (its HEARTBEAT, link-loss detection); gate detection and planning build on it.
 #[derive(Debug, Parser)]
-#[command(version, about)]
+#[command(version)]
 struct Cli {
     /// TOML configuration file (defaults are documented in deploy/neuronav-companion.toml).
     #[arg(short, long, value_name = "FILE")]
@@ -19,7 +20,8 @@ struct Cli {
     /// Override the MAVLink listen address, e.g. 0.0.0.0:14540.
     #[arg(long, value_name = "ADDR")]
     mavlink_listen: Option<std::net::SocketAddr>,
-    /// Parse and validate the configuration, print it, and exit.
+    /// Parse and validate the configuration, print it (to stdout, whatever the log level),
+    /// and exit.
     #[arg(long)]
     check_config: bool,
 }
@@ -42,7 +44,8 @@ fn main() -> anyhow::Result<()> {
     }
     cfg.validate().context("validating configuration")?;
     if cli.check_config {
-        info!(?cfg, "configuration is valid");
+        use std::io::Write as _;
+        writeln!(std::io::stdout(), "{cfg:#?}\nconfiguration is valid").context("writing to stdout")?;
         return Ok(());
     }
 

@@ -45,8 +45,7 @@ pub enum ConfigError {
 }
 
 /// One UDP link: where it binds and where it sends before anyone talks to it.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct LinkConfig {
     pub bind: SocketAddr,
     pub remote: SocketAddr,
@@ -61,9 +60,48 @@ impl LinkConfig {
     }
 }
 
+/// A `[mavlink.gcs]` / `[mavlink.api]` table as written: either key may be left out, and
+/// then keeps that link's own default.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct LinkToml {
+    bind: Option<SocketAddr>,
+    remote: Option<SocketAddr>,
+}
+
+impl LinkToml {
+    fn over(self, default: LinkConfig) -> LinkConfig {
+        LinkConfig { bind: self.bind.unwrap_or(default.bind), remote: self.remote.unwrap_or(default.remote) }
+    }
+}
+
+/// `[mavlink]` as written (the links' missing keys are filled in per link).
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct MavlinkToml {
+    system_id: Option<u8>,
+    component_id: Option<u8>,
+    gcs: LinkToml,
+    api: LinkToml,
+    streams: Option<StreamRates>,
+}
+
+impl From<MavlinkToml> for MavlinkConfig {
+    fn from(t: MavlinkToml) -> Self {
+        let d = MavlinkConfig::default();
+        MavlinkConfig {
+            system_id: t.system_id.unwrap_or(d.system_id),
+            component_id: t.component_id.unwrap_or(d.component_id),
+            gcs: t.gcs.over(d.gcs),
+            api: t.api.over(d.api),
+            streams: t.streams.unwrap_or(d.streams),
+        }
+    }
+}
+
 /// `[mavlink]`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(from = "MavlinkToml")]
 pub struct MavlinkConfig {
     pub system_id: u8,
     pub component_id: u8,
@@ -214,6 +252,25 @@ mod tests {
                 "{key} not in the shipped file"
             );
         }
+    }
+
+    #[test]
+    fn a_partial_table_keeps_the_defaults_of_the_keys_left_out() {
+        let cfg = RunConfig::from_toml_str(
+            "[mavlink.gcs]\nbind = \"0.0.0.0:5000\"\n[mavlink.api]\nremote = \"10.0.0.2:14541\"\n\
+             [home]\nlat_deg = 10.0\n",
+        )
+        .unwrap();
+        let d = RunConfig::default();
+        assert_eq!(cfg.mavlink.gcs.bind, "0.0.0.0:5000".parse().unwrap());
+        assert_eq!(cfg.mavlink.gcs.remote, d.mavlink.gcs.remote, "the GCS link's own default");
+        assert_eq!(cfg.mavlink.api.bind, d.mavlink.api.bind, "the API link's own default");
+        assert_eq!(cfg.mavlink.api.remote, "10.0.0.2:14541".parse().unwrap());
+        assert_eq!((cfg.mavlink.system_id, cfg.mavlink.streams), (1, d.mavlink.streams));
+        assert_eq!(cfg.home, crate::mavlink::geo::Geodetic { lat_deg: 10.0, ..d.home });
+        // Unknown keys are still refused inside the links.
+        let e = RunConfig::from_toml_str("[mavlink.api]\nbindd = \"0.0.0.0:1\"").unwrap_err();
+        assert!(matches!(e, ConfigError::Parse(_)), "{e}");
     }
 
     #[test]

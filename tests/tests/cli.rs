@@ -35,9 +35,17 @@ fn companion_checks_the_shipped_config() {
         "--config",
         concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/neuronav-companion.toml"),
         "--check-config",
+        "--mavlink-listen",
+        "127.0.0.1:14999",
     ]);
+    // The check prints the configuration it would run with, also when logging is off.
+    cmd.env("RUST_LOG", "off");
     let out = run_with_timeout(cmd, T);
     assert!(out.status.success(), "{out:?}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("configuration is valid"), "stdout: {stdout}");
+    assert!(stdout.contains("\"drone1\""), "the shipped vehicle id: {stdout}");
+    assert!(stdout.contains("127.0.0.1:14999"), "the override applied: {stdout}");
 }
 
 #[test]

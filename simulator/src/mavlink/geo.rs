@@ -10,8 +10,9 @@ use nalgebra::Vector3;
 pub const EARTH_RADIUS_M: f64 = 6_378_137.0;
 
 /// Geodetic point: latitude and longitude in degrees, altitude above mean sea level in metres.
+/// As a config table every key is optional, defaulting to PX4 SITL's home ([`Default`]).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct Geodetic {
     pub lat_deg: f64,
     pub lon_deg: f64,

@@ -174,6 +174,16 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_shipped_router_config_is_what_its_comments_say() {
+        // deploy/zenoh-router.json5 is for zenohd; it is parsed here by the same Zenoh.
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/zenoh-router.json5");
+        let z = zenoh::Config::from_file(path).unwrap();
+        assert_eq!(z.get_json("mode").unwrap(), "\"router\"");
+        assert_eq!(z.get_json("scouting/multicast/enabled").unwrap(), "false");
+        assert_eq!(z.get_json("listen/endpoints").unwrap(), "[\"tcp/0.0.0.0:7447\"]");
+    }
+
+    #[test]
     fn defaults_are_loopback_peer_without_multicast() {
         let c: ZenohConfig = toml::from_str("").unwrap();
         assert_eq!(c, ZenohConfig::default());
