@@ -8,7 +8,8 @@
 //! # Layout
 //!
 //! A message is a 96-byte header followed by `width * height` depth values. All fields are
-//! little-endian; floats are IEEE 754. The total length is exactly `96 + 2 * width * height`.
+//! little-endian; floats are IEEE 754. The total length is exactly `96 + 2 * width * height`,
+//! computed without overflow ([`encoded_len`], in `u64`), also on 32-bit targets.
 //!
 //! | offset | size | type | field | meaning and constraint |
 //! |---:|---:|---|---|---|
@@ -172,9 +173,12 @@ impl DepthImageHeader {
     }
 }
 
-/// Bytes an encoded image of `width x height` takes.
-pub const fn encoded_len(width: u16, height: u16) -> usize {
-    DEPTH_IMAGE_HEADER_LEN + 2 * (width as usize) * (height as usize)
+/// Bytes an encoded image of `width x height` takes, `96 + 2 * width * height`.
+///
+/// In `u64`, where it cannot overflow (at most `96 + 2 * 65535^2`, about 8.6 GB): in a 32-bit
+/// `usize` it would wrap for large sizes.
+pub const fn encoded_len(width: u16, height: u16) -> u64 {
+    DEPTH_IMAGE_HEADER_LEN as u64 + 2 * (width as u64) * (height as u64)
 }
 
 /// Encodes a depth image (values row-major, millimetres) into `out`, which is cleared
@@ -197,7 +201,7 @@ pub fn encode_depth_image(
             unit: "depth values",
         });
     }
-    out.reserve(encoded_len(h.width, h.height));
+    out.reserve(DEPTH_IMAGE_HEADER_LEN + std::mem::size_of_val(depth_mm));
     out.extend_from_slice(&DEPTH_IMAGE_MAGIC);
     out.extend_from_slice(&DEPTH_IMAGE_VERSION.to_le_bytes());
     out.extend_from_slice(&(DEPTH_IMAGE_HEADER_LEN as u16).to_le_bytes());
@@ -229,7 +233,8 @@ impl<'a> DepthImageView<'a> {
     /// Checks every rule of the layout (see the module docs).
     pub fn parse(bytes: &'a [u8]) -> Result<Self, ProtocolError> {
         let header = parse_header(bytes)?;
-        let (values, _) = bytes[DEPTH_IMAGE_HEADER_LEN..].as_chunks::<2>();
+        let (values, rest) = bytes[DEPTH_IMAGE_HEADER_LEN..].as_chunks::<2>();
+        debug_assert!(rest.is_empty() && values.len() == header.pixel_count());
         Ok(DepthImageView { header, values })
     }
 
@@ -383,7 +388,7 @@ fn parse_header(b: &[u8]) -> Result<DepthImageHeader, ProtocolError> {
         },
     };
     header.validate()?;
-    let expected = encoded_len(header.width, header.height) as u64;
+    let expected = encoded_len(header.width, header.height);
     if b.len() as u64 != expected {
         return Err(ProtocolError::LengthMismatch {
             format: FORMAT,

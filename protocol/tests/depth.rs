@@ -79,7 +79,7 @@ fn field_of(e: &ProtocolError) -> &'static str {
 #[test]
 fn hand_built_message_decodes_to_the_documented_values() {
     let bytes = raw(GOOD, &GOOD_VALUES);
-    assert_eq!(bytes.len(), encoded_len(3, 2));
+    assert_eq!(bytes.len() as u64, encoded_len(3, 2));
     let v = DepthImageView::parse(&bytes).unwrap();
     assert_eq!(v.header(), &header_of(&GOOD));
     assert_eq!((v.width(), v.height()), (3, 2));
@@ -161,6 +161,29 @@ fn framing_rules_are_enforced() {
     // Declared size far bigger than the message.
     let e = parse_err(&raw(RawHeader { width: u16::MAX, height: u16::MAX, ..GOOD }, &GOOD_VALUES));
     assert!(matches!(e, ProtocolError::LengthMismatch { .. }), "{e}");
+}
+
+#[test]
+fn lengths_of_the_largest_images_do_not_wrap() {
+    // 96 + 2 * w * h needs 34 bits at the largest sizes: in a 32-bit usize it would wrap.
+    assert_eq!(encoded_len(u16::MAX, u16::MAX), 8_589_672_546);
+    assert_eq!(encoded_len(u16::MAX, u16::MAX), 96 + 2 * 65_535 * 65_535);
+    assert_eq!(encoded_len(65_535, 32_769), 4_295_032_926);
+    assert!(encoded_len(65_535, 32_769) > u64::from(u32::MAX));
+    assert_eq!(encoded_len(1, 1), 98);
+    // A message as long as the 32-bit wrapped length (4_295_032_926 mod 2^32 = 65_630) is
+    // refused: its values would hold 32_767 pixels of the 2_147_516_415 the header claims.
+    let wrapped = (encoded_len(65_535, 32_769) % (1u64 << 32)) as usize;
+    assert_eq!(wrapped, 65_630);
+    let values = vec![1u16; (wrapped - DEPTH_IMAGE_HEADER_LEN) / 2];
+    let bytes = raw(RawHeader { width: 65_535, height: 32_769, ..GOOD }, &values);
+    assert_eq!(bytes.len(), wrapped);
+    match parse_err(&bytes) {
+        ProtocolError::LengthMismatch { value, expected, actual, .. } => {
+            assert_eq!((value, expected, actual), (2_147_516_415, 4_295_032_926, 65_630));
+        }
+        other => panic!("{other}"),
+    }
 }
 
 #[test]
