@@ -3,7 +3,8 @@
 //! Every key is `neuronav/<vehicle>/<topic>`. Build keys with these functions, never with
 //! `format!` at call sites, so that a topic is renamed in one place only. The vehicle id is
 //! validated once, by [`VehicleId::new`], so every key built from it is a valid Zenoh key
-//! expression with exactly one chunk for the vehicle.
+//! expression with exactly one plain chunk for the vehicle, one that the wildcards of
+//! `neuronav/*/status` or `neuronav/**` match.
 //!
 //! | function | key | payload |
 //! |---|---|---|
@@ -32,9 +33,15 @@ pub const VEHICLE_ID_MAX_LEN: usize = 64;
 
 /// A vehicle's name: one chunk of a Zenoh key expression.
 ///
-/// Non-empty, at most [`VEHICLE_ID_MAX_LEN`] bytes, and free of the characters that have a
+/// Non-empty, at most [`VEHICLE_ID_MAX_LEN`] bytes, free of the characters that have a
 /// meaning in Zenoh key expressions (`/`, `*`, `$`, `?`, `#`), of whitespace and of control
-/// characters. Anything else (letters, digits, `-`, `_`, `.`, non-ASCII letters) is allowed.
+/// characters, and not starting with `@`. Anything else (letters, digits, `-`, `_`, `.`,
+/// non-ASCII letters, an `@` after the first character) is allowed.
+///
+/// So the id is always one plain chunk: not empty, not a wildcard (`*`, `**`, `$*`), and not
+/// a verbatim chunk. Zenoh matches a chunk that starts with `@` only by the very same chunk,
+/// never by `*` or `**`, so a subscriber to `neuronav/*/status` or `neuronav/**` would
+/// silently miss a vehicle named `@sim`.
 #[derive(Debug, Clone, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(try_from = "String", into = "String")]
 pub struct VehicleId(String);
@@ -57,6 +64,13 @@ impl VehicleId {
                 "character {c:?} at byte {at} is not allowed (no '/', '*', '$', '?', '#', \
                  whitespace or control characters)"
             )));
+        }
+        if id.starts_with('@') {
+            return Err(reject(
+                "must not start with '@' (Zenoh wildcards never match such a chunk, so \
+                 subscribers to neuronav/*/... would miss this vehicle)"
+                    .to_owned(),
+            ));
         }
         Ok(VehicleId(id.to_owned()))
     }
@@ -252,7 +266,9 @@ mod tests {
 
     #[test]
     fn bad_vehicle_ids_are_rejected_with_the_reason() {
-        for bad in ["", "a/b", "a*", "$x", "q?", "#1", "a b", "tab\t", "nl\n", "\u{7}"] {
+        for bad in
+            ["", "a/b", "a*", "*", "**", "$*", "$x", "q?", "#1", "a b", "tab\t", "nl\n", "\u{7}", "@", "@sim"]
+        {
             match VehicleId::new(bad) {
                 Err(ProtocolError::InvalidVehicleId { id, reason }) => {
                     assert_eq!(id, bad);
@@ -266,6 +282,27 @@ mod tests {
         assert!(err.contains("65 bytes long, limit 64"), "{err}");
         assert!(VehicleId::new(&"x".repeat(VEHICLE_ID_MAX_LEN)).is_ok());
         assert!(VehicleId::new("drone_1.sim-Ä").is_ok());
+    }
+
+    #[test]
+    fn a_leading_at_sign_is_rejected_and_says_why() {
+        let reason = |id: &str| match VehicleId::new(id) {
+            Err(ProtocolError::InvalidVehicleId { reason, .. }) => reason,
+            other => panic!("{id:?} accepted: {other:?}"),
+        };
+        for bad in ["@", "@sim", "@drone-1"] {
+            assert!(reason(bad).contains("must not start with '@'"), "{bad:?}: {}", reason(bad));
+        }
+        // Only the first character makes a chunk verbatim.
+        assert_eq!(id("drone@lab").as_str(), "drone@lab");
+        assert_eq!(id("a@").as_str(), "a@");
+        // Every way of getting an id goes through the same check.
+        assert!("@sim".parse::<VehicleId>().is_err());
+        assert!(serde_json::from_str::<VehicleId>("\"@sim\"").is_err());
+        assert!(matches!(
+            parse_key("neuronav/@sim/status"),
+            Err(ProtocolError::InvalidVehicleId { id, .. }) if id == "@sim"
+        ));
     }
 
     #[test]

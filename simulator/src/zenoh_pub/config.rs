@@ -5,7 +5,7 @@
 //!
 //! | key | default | meaning |
 //! |---|---|---|
-//! | `vehicle_id` | `"drone1"` | the `<vehicle>` chunk of every key, `neuronav/<vehicle>/...` |
+//! | `vehicle_id` | `"drone1"` | the `<vehicle>` chunk of every key, `neuronav/<vehicle>/...`: up to 64 bytes, no `/`, `*`, `$`, `?`, `#`, whitespace or control characters, no leading `@` ([`VehicleId`]) |
 //! | `mode` | `"peer"` | `"peer"` (talk directly to other peers) or `"client"` (through a router) |
 //! | `listen` | `["tcp/127.0.0.1:7447"]` | endpoints this session listens on (loopback only); a client does not listen |
 //! | `connect` | `[]` | endpoints to connect to (peers retry forever); a client needs at least one (its router) |
