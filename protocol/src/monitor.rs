@@ -27,8 +27,15 @@
 //!
 //! Floats are written with the shortest representation that reads back to the same value
 //! and are parsed exactly (`serde_json` with `float_roundtrip`), so a message decodes to
-//! the very numbers that were sent (as Python's `json` does too). Non-finite floats are
-//! written as `null`, which then fails to decode: publishers must send finite numbers.
+//! the very numbers that were sent (as Python's `json` does too).
+//!
+//! Every float of a message is finite. JSON has no NaN or infinity, so [`try_to_json`]
+//! rejects a message holding one anywhere (a field, inside an `Option`, an array or a
+//! `Vec`), naming the field, and [`to_json`] panics on it. (Written as `null`, as
+//! `serde_json` alone would, a NaN `yaw_rad` of a [`Setpoint`] would decode as `None`,
+//! "keep the current yaw": a different command, not an error.) A decoder accepts `null`
+//! only for an `Option` field, meaning `None`, and rejects numbers beyond the range of
+//! `f64` (`1e400`), so every float it returns is finite too.
 
 use std::collections::BTreeMap;
 
@@ -37,6 +44,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::ProtocolError;
 use crate::keys::{Topic, VehicleId};
+
+mod finite;
 
 /// A JSON monitoring message and the topic it is published on.
 pub trait MonitorMessage: Serialize + DeserializeOwned {
@@ -199,8 +208,9 @@ impl MonitorMessage for Status {
 /// Encodes a message as compact JSON.
 ///
 /// # Panics
-/// Only if `T`'s `Serialize` implementation fails, which the types of this module never do
-/// (all their maps have string keys). Use [`try_to_json`] for types that can fail.
+/// If the message holds a float that is not finite (NaN or ±infinity), or if `T`'s
+/// `Serialize` implementation fails, which the types of this module never do (all their
+/// maps have string keys). Use [`try_to_json`] where a number may not be finite.
 pub fn to_json<T: Serialize>(msg: &T) -> Vec<u8> {
     match try_to_json(msg) {
         Ok(v) => v,
@@ -208,8 +218,22 @@ pub fn to_json<T: Serialize>(msg: &T) -> Vec<u8> {
     }
 }
 
-/// Encodes a message as compact JSON, reporting a failing `Serialize` implementation.
+/// Encodes a message as compact JSON.
+///
+/// A float that is not finite anywhere in the message (a field, inside an `Option`, an
+/// array, a `Vec` or a map) is a [`ProtocolError::Json`] naming the first such field, e.g.
+/// `JSON Setpoint: yaw_rad = NaN is not a finite number ...`; so is a failing `Serialize`
+/// implementation. On error nothing is encoded.
 pub fn try_to_json<T: Serialize>(msg: &T) -> Result<Vec<u8>, ProtocolError> {
+    if let Err(finite::Found::NonFinite { path, value }) = finite::check(msg) {
+        return Err(ProtocolError::Json {
+            message_type: short_type_name::<T>(),
+            detail: format!(
+                "{path} = {value} is not a finite number; JSON has none (it would be sent as null, \
+                 which means \"absent\" for an optional field)"
+            ),
+        });
+    }
     serde_json::to_vec(msg).map_err(|e| json_error::<T>(&e))
 }
 
@@ -219,7 +243,10 @@ pub fn from_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ProtocolError> 
 }
 
 fn json_error<T>(e: &serde_json::Error) -> ProtocolError {
+    ProtocolError::Json { message_type: short_type_name::<T>(), detail: e.to_string() }
+}
+
+fn short_type_name<T>() -> &'static str {
     let full = std::any::type_name::<T>();
-    let short = full.rsplit("::").next().unwrap_or(full);
-    ProtocolError::Json { message_type: short, detail: e.to_string() }
+    full.rsplit("::").next().unwrap_or(full)
 }
