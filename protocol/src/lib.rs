@@ -15,7 +15,9 @@
 //!
 //! Every rejection is a [`ProtocolError`] that names the field, the value found and the
 //! limit it broke. Decoders never panic on any input (property-tested with arbitrary and
-//! corrupted bytes, and fuzzed: `protocol/fuzz/`).
+//! corrupted bytes and with valid header prefixes carrying arbitrary sizes, fields and
+//! bodies, and fuzzed: `protocol/fuzz/`), and the accessors of a message they accept agree
+//! with its header.
 //!
 //! # Binary formats at a glance
 //!

@@ -297,6 +297,34 @@ proptest! {
     }
 }
 
+/// Image sizes: small ones (including 0), ones at the top of the u16 range, and any.
+fn sizes() -> impl Strategy<Value = (u16, u16)> {
+    let dim = || prop_oneof![3 => 0u16..8, 2 => 1u16..64, 1 => 65_500u16..=65_535, 1 => any::<u16>()];
+    prop_oneof![
+        6 => (dim(), dim()),
+        // 2 * w * h just above a multiple of 2^32: a 32-bit wrap would give a short length.
+        1 => Just((65_535, 32_769)),
+        1 => Just((65_535, 65_535)),
+    ]
+}
+
+/// How long the body is: near the declared size, near its 32-bit wrap, or anything short.
+#[derive(Debug, Clone)]
+enum BodyLen {
+    Exact(i64),
+    Wrapped32(i64),
+    Any(u64),
+}
+
+fn body_len() -> impl Strategy<Value = BodyLen> {
+    prop_oneof![
+        3 => Just(BodyLen::Exact(0)),
+        1 => (-2i64..=2).prop_map(BodyLen::Exact),
+        1 => (-2i64..=2).prop_map(BodyLen::Wrapped32),
+        1 => (0u64..300).prop_map(BodyLen::Any),
+    ]
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(10_000))]
 
@@ -316,5 +344,73 @@ proptest! {
         bytes.extend_from_slice(&tail);
         let expect_ok = width > 0 && height > 0 && tail.len() == 2 * usize::from(width) * usize::from(height);
         prop_assert_eq!(DepthImageView::parse(&bytes).is_ok(), expect_ok);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2_000))]
+
+    /// A valid magic, version and header length, then arbitrary header fields and body: any
+    /// size up to 65535 x 65535 with a short body (including the lengths a 32-bit wrap of
+    /// `2 * width * height` would give), and valid or arbitrary intrinsics and pose. Decoding
+    /// never panics, accepts exactly the messages the rules allow, and what it accepts is
+    /// consistent through every accessor.
+    #[test]
+    fn any_header_behind_a_valid_prefix_is_decoded_consistently(
+        (width, height) in sizes(),
+        k in prop_oneof![4 => Just(GOOD.k), 1 => any::<[u32; 4]>().prop_map(|b| b.map(f32::from_bits))],
+        pos in prop_oneof![4 => Just(GOOD.pos), 1 => any::<[u64; 3]>().prop_map(|b| b.map(f64::from_bits))],
+        q in prop_oneof![
+            3 => Just(GOOD.q),
+            1 => Just([1.0, 0.0, 0.0, 0.0]),
+            1 => any::<[u64; 4]>().prop_map(|b| b.map(f64::from_bits)),
+        ],
+        (seq, t_us) in any::<(u32, u64)>(),
+        body_len in body_len(),
+        fill in any::<u16>(),
+    ) {
+        let header = RawHeader { width, height, seq, t_us, k, pos, q, ..GOOD };
+        let exact = 2 * u64::from(width) * u64::from(height);
+        let len = match body_len {
+            BodyLen::Exact(delta) => exact.saturating_add_signed(delta).min(10_000),
+            BodyLen::Wrapped32(delta) => (exact % (1 << 32)).saturating_add_signed(delta).min(70_000),
+            BodyLen::Any(n) => n,
+        } as usize;
+        let values: Vec<u16> = (0..len / 2).map(|i| fill.wrapping_add(i as u16)).collect();
+        let mut bytes = raw(header, &values);
+        if len % 2 == 1 {
+            bytes.push(0xA5);
+        }
+        let fields_ok = header_of(&header).validate().is_ok();
+        let expect_ok = fields_ok && len as u64 == exact;
+        match DepthImageView::parse(&bytes) {
+            Err(e) => {
+                prop_assert!(!expect_ok, "rejected: {}", e);
+                if fields_ok {
+                    let is_length = matches!(e, ProtocolError::LengthMismatch { .. });
+                    prop_assert!(is_length, "{}", e);
+                }
+            }
+            Ok(v) => {
+                prop_assert!(expect_ok);
+                let (w, h) = (usize::from(width), usize::from(height));
+                prop_assert_eq!(v.header(), &header_of(&header));
+                prop_assert_eq!(bytes.len() as u64, encoded_len(width, height));
+                prop_assert_eq!(v.header().pixel_count(), w * h);
+                prop_assert_eq!(v.iter().len(), w * h);
+                prop_assert!(v.iter().eq(values.iter().copied()));
+                prop_assert_eq!(v.rows().len(), h);
+                prop_assert!(v.rows().all(|r| r.len() == w));
+                prop_assert_eq!(v.get(width - 1, height - 1), values.last().copied());
+                prop_assert_eq!(v.get(0, 0), values.first().copied());
+                prop_assert_eq!(v.get(width, 0), None);
+                prop_assert_eq!(v.get(0, height), None);
+                prop_assert!(v.row(height - 1).is_some_and(|r| r.len() == w));
+                prop_assert!(v.row(height).is_none());
+                let mut again = Vec::new();
+                encode_depth_image(v.header(), &values, &mut again).unwrap();
+                prop_assert_eq!(again, bytes);
+            }
+        }
     }
 }

@@ -307,3 +307,135 @@ proptest! {
         prop_assert_eq!(ok, expect_ok);
     }
 }
+
+/// How the records of [`any_header_behind_a_valid_prefix_is_decoded_consistently`] relate
+/// to the header.
+#[derive(Debug, Clone)]
+enum Records {
+    /// Inside the sensor and the span, offsets sorted: valid if the header is.
+    Fit,
+    /// As `Fit`, then one record breaks one rule, by `by` past its limit (`Break`), or
+    /// is replaced by arbitrary bits (`Any`).
+    FitButOne(prop::sample::Index, Break),
+    /// Arbitrary bits.
+    Raw,
+}
+
+#[derive(Debug, Clone)]
+enum Break {
+    X(u16),
+    Y(u16),
+    PastSpan(u32),
+    BeforePrevious(u32),
+    Any((u16, u16, u32)),
+}
+
+fn records_mode() -> impl Strategy<Value = Records> {
+    let broken = prop_oneof![
+        (0u16..3).prop_map(Break::X),
+        (0u16..3).prop_map(Break::Y),
+        (0u32..3).prop_map(Break::PastSpan),
+        (0u32..3).prop_map(Break::BeforePrevious),
+        any::<(u16, u16, u32)>().prop_map(Break::Any),
+    ];
+    prop_oneof![
+        3 => Just(Records::Fit),
+        3 => (any::<prop::sample::Index>(), broken).prop_map(|(i, b)| Records::FitButOne(i, b)),
+        1 => Just(Records::Raw),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2_000))]
+
+    /// A valid magic, version and header length, then arbitrary header fields (any size up
+    /// to 65535 x 65535, start times near the end of u64, spans past the 31-bit limit),
+    /// records and count. Decoding never panics, accepts exactly what the rules allow, and
+    /// what it accepts is consistent through every accessor.
+    #[test]
+    fn any_header_behind_a_valid_prefix_is_decoded_consistently(
+        width in prop_oneof![0u16..4, 1u16..=1280, 65_000u16..=65_535, any::<u16>()],
+        height in prop_oneof![0u16..4, 1u16..=720, 65_000u16..=65_535, any::<u16>()],
+        t_start_us in prop_oneof![0u64..1 << 40, u64::MAX - (1 << 32)..=u64::MAX, any::<u64>()],
+        span_us in prop_oneof![0u32..64, MAX_T_OFFSET_US - 2..=MAX_T_OFFSET_US + 2, any::<u32>()],
+        seq in any::<u32>(),
+        raw_records in proptest::collection::vec(any::<(u16, u16, u32)>(), 0..40),
+        mode in records_mode(),
+        count in prop_oneof![4 => Just(None), 1 => (-2i64..=2).prop_map(Some), 1 => any::<u32>().prop_map(|c| Some(i64::from(c)))],
+    ) {
+        let mut recs = raw_records.clone();
+        if !matches!(mode, Records::Raw) {
+            let (w, h, span) = (width.max(1), height.max(1), span_us.min(MAX_T_OFFSET_US));
+            for r in &mut recs {
+                *r = (r.0 % w, r.1 % h, (r.2 & 1 << 31) | ((r.2 & MAX_T_OFFSET_US) % (span + 1)));
+            }
+            recs.sort_by_key(|r| r.2 & MAX_T_OFFSET_US);
+        }
+        if let (Records::FitButOne(i, b), false) = (&mode, recs.is_empty()) {
+            let i = i.index(recs.len());
+            let r = &mut recs[i];
+            let polarity = r.2 & 1 << 31;
+            match *b {
+                Break::X(by) => r.0 = width.wrapping_add(by),
+                Break::Y(by) => r.1 = height.wrapping_add(by),
+                Break::PastSpan(by) => r.2 = polarity | (span_us.wrapping_add(1 + by) & MAX_T_OFFSET_US),
+                Break::BeforePrevious(by) => {
+                    let previous = if i == 0 { 0 } else { recs[i - 1].2 & MAX_T_OFFSET_US };
+                    recs[i].2 = polarity | (previous.wrapping_sub(1 + by) & MAX_T_OFFSET_US);
+                }
+                Break::Any(any) => *r = any,
+            }
+        }
+        let n = recs.len() as i64;
+        let count = match count {
+            None => n,
+            Some(d) if d.abs() <= 2 => (n + d).max(0),
+            Some(c) => c,
+        } as u32;
+        let header = RawHeader { width, height, count, t_start_us, span_us, seq, ..GOOD };
+        let bytes = raw(header, &recs);
+
+        let offset = |tp: u32| tp & MAX_T_OFFSET_US;
+        let expect_ok = width > 0
+            && height > 0
+            && span_us <= MAX_T_OFFSET_US
+            && t_start_us.checked_add(u64::from(span_us)).is_some()
+            && count as usize == recs.len()
+            && recs.iter().all(|&(x, y, tp)| x < width && y < height && offset(tp) <= span_us)
+            && recs.windows(2).all(|w| offset(w[0].2) <= offset(w[1].2));
+        match EventBatchView::parse(&bytes) {
+            Err(e) => prop_assert!(!expect_ok, "rejected: {}", e),
+            Ok(v) => {
+                prop_assert!(expect_ok);
+                let h = v.header();
+                prop_assert_eq!(
+                    (h.width, h.height, h.t_start_us, h.span_us, h.seq),
+                    (width, height, t_start_us, span_us, seq)
+                );
+                prop_assert_eq!(h.t_end_us(), t_start_us + u64::from(span_us));
+                prop_assert_eq!(v.len(), count as usize);
+                prop_assert_eq!(v.is_empty(), count == 0);
+                prop_assert_eq!(bytes.len(), encoded_len(v.len()));
+                prop_assert_eq!(v.record_bytes(), &bytes[EVENT_BATCH_HEADER_LEN..]);
+                prop_assert_eq!(v.iter().len(), v.len());
+                prop_assert_eq!(v.iter().count(), v.len());
+                prop_assert_eq!(v.get(v.len()), None);
+                let events: Vec<Event> = v.iter().collect();
+                let mut previous = 0;
+                for (i, (e, &(x, y, tp))) in events.iter().zip(&recs).enumerate() {
+                    prop_assert_eq!(v.get(i), Some(*e));
+                    prop_assert_eq!((e.x, e.y, e.t_offset_us), (x, y, offset(tp)));
+                    prop_assert_eq!(e.polarity == Polarity::On, tp >> 31 == 1);
+                    prop_assert!(e.x < width && e.y < height, "event {} at ({}, {})", i, e.x, e.y);
+                    prop_assert!(e.t_offset_us <= span_us && e.t_offset_us >= previous);
+                    prop_assert!(t_start_us.checked_add(u64::from(e.t_offset_us)).is_some());
+                    previous = e.t_offset_us;
+                }
+                prop_assert!(v.iter().rev().eq(events.iter().rev().copied()));
+                let mut again = Vec::new();
+                encode_event_batch(h, &events, &mut again).unwrap();
+                prop_assert_eq!(again, bytes);
+            }
+        }
+    }
+}
