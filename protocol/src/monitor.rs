@@ -225,6 +225,13 @@ pub fn to_json<T: Serialize>(msg: &T) -> Vec<u8> {
 /// `JSON Setpoint: yaw_rad = NaN is not a finite number ...`; so is a failing `Serialize`
 /// implementation. On error nothing is encoded.
 pub fn try_to_json<T: Serialize>(msg: &T) -> Result<Vec<u8>, ProtocolError> {
+    let mut buf = Vec::new();
+    try_write_json(msg, &mut buf)?;
+    Ok(buf)
+}
+
+/// [`try_to_json`] appending to `buf` (a recycled buffer, say); on error `buf` is as it was.
+pub fn try_write_json<T: Serialize>(msg: &T, buf: &mut Vec<u8>) -> Result<(), ProtocolError> {
     if let Err(finite::Found::NonFinite { path, value }) = finite::check(msg) {
         return Err(ProtocolError::Json {
             message_type: short_type_name::<T>(),
@@ -234,7 +241,11 @@ pub fn try_to_json<T: Serialize>(msg: &T) -> Result<Vec<u8>, ProtocolError> {
             ),
         });
     }
-    serde_json::to_vec(msg).map_err(|e| json_error::<T>(&e))
+    let len = buf.len();
+    serde_json::to_writer(&mut *buf, msg).map_err(|e| {
+        buf.truncate(len);
+        json_error::<T>(&e)
+    })
 }
 
 /// Decodes a message; any JSON or schema error becomes [`ProtocolError::Json`].

@@ -12,13 +12,13 @@ use std::sync::Arc;
 
 use neuronav_protocol::depth::encode_depth_image;
 use neuronav_protocol::events::encode_event_batch;
-use neuronav_protocol::monitor::{Health, Truth};
+use neuronav_protocol::monitor::{self, Health, Truth};
 
 use super::config::ZenohConfig;
 use super::counters::{Counters, Stream};
 use super::history::VehicleHistory;
 use super::session::{StatusBoard, StreamSender};
-use super::truth::{empty_truth, fill_truth, is_finite};
+use super::truth::{empty_truth, fill_truth};
 use crate::camera::{SensorError, SensorOutputs, SensorSuite, SensorsConfig};
 use crate::runner::StepObserver;
 use crate::scenario::Scenario;
@@ -165,22 +165,11 @@ impl SensorPublisher {
         self.gates.extend((0..world.gates().len()).filter_map(|i| world.gate_at(i, t_s)));
         fill_truth(&mut self.truth, t, &vehicle, &self.gates, energy_j, self.suite.dvs_model());
         let mut buf = self.tx.buffer(Stream::Truth);
-        if !is_finite(&self.truth) {
-            let e = neuronav_protocol::ProtocolError::Json {
-                message_type: "Truth",
-                detail: "a number is not finite".into(),
-            };
-            return self.encode_failed(Stream::Truth, buf, &e);
-        }
-        match serde_json::to_writer(&mut buf, &self.truth) {
+        match monitor::try_write_json(&self.truth, &mut buf) {
             Ok(()) => {
                 self.tx.send(Stream::Truth, buf);
             }
-            Err(e) => {
-                let e =
-                    neuronav_protocol::ProtocolError::Json { message_type: "Truth", detail: e.to_string() };
-                self.encode_failed(Stream::Truth, buf, &e);
-            }
+            Err(e) => self.encode_failed(Stream::Truth, buf, &e),
         }
     }
 
@@ -207,15 +196,11 @@ impl SensorPublisher {
             },
         };
         let mut buf = self.tx.buffer(Stream::Health);
-        match serde_json::to_writer(&mut buf, &health) {
+        match monitor::try_write_json(&health, &mut buf) {
             Ok(()) => {
                 self.tx.send(Stream::Health, buf);
             }
-            Err(e) => {
-                let e =
-                    neuronav_protocol::ProtocolError::Json { message_type: "Health", detail: e.to_string() };
-                self.encode_failed(Stream::Health, buf, &e);
-            }
+            Err(e) => self.encode_failed(Stream::Health, buf, &e),
         }
     }
 }

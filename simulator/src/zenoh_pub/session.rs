@@ -281,7 +281,13 @@ impl ZenohPublisher {
         let queryable = session
             .declare_queryable(key.clone())
             .callback(move |q| {
-                let body = monitor::to_json(&board.status(&v));
+                let body = match monitor::try_to_json(&board.status(&v)) {
+                    Ok(body) => body,
+                    Err(e) => {
+                        tracing::warn!(error = %e, "status not encodable; query not answered");
+                        return;
+                    }
+                };
                 // On its own key, not the query's: a wildcard query (`neuronav/*/status`)
                 // gets one reply per vehicle, each saying whose it is.
                 if let Err(e) = q.reply(key.clone(), body).encoding(Encoding::APPLICATION_JSON).wait() {

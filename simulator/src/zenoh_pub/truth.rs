@@ -46,24 +46,6 @@ pub fn fill_truth(
     }));
 }
 
-/// True if every number of `t` is finite (JSON has no NaN: serde writes `null`, which a
-/// subscriber cannot decode).
-pub fn is_finite(t: &Truth) -> bool {
-    let v = &t.vehicle;
-    let vehicle =
-        v.pos_ned_m.iter().chain(&v.vel_ned_m_s).chain(&v.q_frd_to_ned_wxyz).chain(&v.omega_frd_rad_s);
-    let gates = t.gates.iter().flat_map(|g| {
-        let b = g.bbox_px.map_or([0.0; 4], |b| [b.x_min, b.y_min, b.x_max, b.y_max]);
-        g.center_ned_m
-            .into_iter()
-            .chain(g.vel_ned_m_s)
-            .chain(g.axis_ned)
-            .chain([g.major_radius_m, g.minor_radius_m])
-            .chain(b)
-    });
-    vehicle.copied().chain(gates).chain([t.energy_j]).all(f64::is_finite)
-}
-
 /// An empty truth message to be filled by [`fill_truth`].
 pub fn empty_truth() -> Truth {
     Truth {
