@@ -46,6 +46,10 @@ fn out_of_range_values_name_their_field() {
         ("cells_series = 5", "cells_series = 0", "battery.cells_series"),
         ("ocv_soc = [0.0, 0.05,", "ocv_soc = [0.0, 0.0,", "battery.ocv_soc"),
         ("3.95, 4.02", "3.95, 3.90", "battery.ocv_cell_v"),
+        // NaN compares false with everything: it must fail the checks, not slip past them.
+        ("ocv_soc = [0.0, 0.05,", "ocv_soc = [0.0, nan,", "battery.ocv_soc"),
+        ("0.8, 0.9, 1.0]", "0.8, nan, 1.0]", "battery.ocv_soc"),
+        ("3.95, 4.02", "3.95, nan", "battery.ocv_cell_v"),
         ("friction_coefficient = 0.5", "friction_coefficient = -1.0", "ground.friction_coefficient"),
         ("linear_drag_n_s_m = [0.10,", "linear_drag_n_s_m = [-0.10,", "aero.linear_drag_n_s_m"),
     ];
