@@ -338,6 +338,7 @@ impl Airframe {
 
 #[path = "airframe_validate.rs"]
 mod validate;
+pub use validate::MIN_CURRENT_LIMIT_MARGIN;
 
 #[cfg(test)]
 #[path = "airframe_tests.rs"]

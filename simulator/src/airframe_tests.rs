@@ -75,6 +75,23 @@ fn a_3s_pack_cannot_reach_max_speed_and_a_heavy_frame_cannot_hover() {
 }
 
 #[test]
+fn a_current_limit_that_cannot_hold_max_speed_is_rejected() {
+    // 5.59 A at 838 rad/s; the limit must be at least 1.5 times that.
+    let i_max = Airframe::bebop2().steady_motor_current_a(838.0);
+    assert!((i_max - 5.594).abs() < 0.01, "{i_max}");
+    for limit in ["1.0", "5.0", "8.3"] {
+        match edited("current_limit_a = 12.0", &format!("current_limit_a = {limit}")) {
+            Err(AirframeError::Invalid { field, reason }) => {
+                assert_eq!(field, "esc.current_limit_a");
+                assert!(reason.contains("5.59 A"), "{reason}");
+            }
+            other => panic!("limit {limit} A: expected Invalid, got {other:?}"),
+        }
+    }
+    edited("current_limit_a = 12.0", "current_limit_a = 8.4").unwrap();
+}
+
+#[test]
 fn mixer_helpers_are_consistent() {
     let af = Airframe::bebop2();
     let w_hover = af.hover_rotor_speed_rad_s();

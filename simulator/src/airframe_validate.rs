@@ -7,9 +7,16 @@
 
 use super::{Airframe, AirframeError};
 
+/// The ESC's phase current limit must be at least this many times the current one rotor
+/// draws turning steadily at `rotor.max_speed_rad_s`. At exactly that current the ESC would
+/// have no torque left near top speed to accelerate the rotor or to carry loads above the
+/// hover-inflow model (a fast climb); 1.5 leaves a third of the limit for those.
+pub const MIN_CURRENT_LIMIT_MARGIN: f64 = 1.5;
+
 impl Airframe {
     /// Checks every value is finite and physically meaningful, the OCV curve is well formed,
-    /// the vehicle can hover and the battery can drive the rotors to max speed.
+    /// the vehicle can hover, and the ESCs (see [`MIN_CURRENT_LIMIT_MARGIN`]) and the battery
+    /// can drive the rotors to max speed.
     pub fn validate(&self) -> Result<(), AirframeError> {
         let b = &self.body;
         positive("body.mass_kg", b.mass_kg)?;
@@ -42,6 +49,18 @@ impl Airframe {
         non_negative("esc.speed_gain_v_s_rad", e.speed_gain_v_s_rad)?;
         non_negative("esc.speed_integral_gain_v_rad", e.speed_integral_gain_v_rad)?;
         positive("esc.current_limit_a", e.current_limit_a)?;
+        let i_max_speed_a = self.steady_motor_current_a(r.max_speed_rad_s);
+        let enough_current = e.current_limit_a >= MIN_CURRENT_LIMIT_MARGIN * i_max_speed_a; // false for NaN
+        if !enough_current {
+            return Err(AirframeError::Invalid {
+                field: "esc.current_limit_a",
+                reason: format!(
+                    "must be at least {MIN_CURRENT_LIMIT_MARGIN}× the {i_max_speed_a:.2} A a rotor draws \
+                     steadily at rotor.max_speed_rad_s, got {} A",
+                    e.current_limit_a
+                ),
+            });
+        }
         positive("esc.dc_link_time_constant_s", e.dc_link_time_constant_s)?;
         self.validate_battery()?;
         let a = &self.aero;
