@@ -338,7 +338,7 @@ impl Airframe {
 
 #[path = "airframe_validate.rs"]
 mod validate;
-pub use validate::MIN_CURRENT_LIMIT_MARGIN;
+pub use validate::{MASS_RANGE_KG, MIN_CURRENT_LIMIT_MARGIN, MIN_INERTIA_FRACTION_OF_M_L2};
 
 #[cfg(test)]
 #[path = "airframe_tests.rs"]

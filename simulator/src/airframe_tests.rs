@@ -75,6 +75,42 @@ fn a_3s_pack_cannot_reach_max_speed_and_a_heavy_frame_cannot_hover() {
 }
 
 #[test]
+fn mass_and_inertia_must_be_physical_and_plausible() {
+    let inertia = "inertia_kg_m2 = [1.805e-3, 1.764e-3, 3.328e-3]";
+    let cases = [
+        ("mass_kg = 0.503", "mass_kg = 0.005", "body.mass_kg", "within"),
+        ("mass_kg = 0.503", "mass_kg = 150.0", "body.mass_kg", "within"),
+        // I_zz above I_xx + I_yy: no mass distribution has these principal moments.
+        (
+            inertia,
+            "inertia_kg_m2 = [1.805e-3, 1.764e-3, 3.6e-3]",
+            "body.inertia_kg_m2",
+            "sum of the other two",
+        ),
+        (
+            inertia,
+            "inertia_kg_m2 = [3.6e-3, 1.764e-3, 1.805e-3]",
+            "body.inertia_kg_m2",
+            "sum of the other two",
+        ),
+        // The moments in g·m² (a thousand times too large) and a hundred times too small.
+        (inertia, "inertia_kg_m2 = [1.805, 1.764, 3.328]", "body.inertia_kg_m2", "outside"),
+        (inertia, "inertia_kg_m2 = [18.05e-6, 17.64e-6, 33.28e-6]", "body.inertia_kg_m2", "outside"),
+    ];
+    for (from, to, field, why) in cases {
+        match edited(from, to) {
+            Err(AirframeError::Invalid { field: f, reason }) => {
+                assert_eq!(f, field, "{to}");
+                assert!(reason.contains(why), "{to}: {reason}");
+            }
+            other => panic!("{to}: expected Invalid({field}), got {other:?}"),
+        }
+    }
+    // A flat body (I_zz = I_xx + I_yy, up to rounding) is a rigid body.
+    edited(inertia, "inertia_kg_m2 = [1.1e-3, 2.2e-3, 3.3e-3]").unwrap();
+}
+
+#[test]
 fn a_current_limit_that_cannot_hold_max_speed_is_rejected() {
     // 5.59 A at 838 rad/s; the limit must be at least 1.5 times that.
     let i_max = Airframe::bebop2().steady_motor_current_a(838.0);

@@ -5,7 +5,19 @@
 //! from it, is rejected here instead of surfacing mid-flight. This module only checks; it
 //! changes nothing.
 
+use std::ops::RangeInclusive;
+
 use super::{Airframe, AirframeError};
+
+/// Take-off masses accepted, kg: from a 10 g micro quad to a 100 kg heavy-lift multirotor.
+/// Outside it the value is almost surely in the wrong unit.
+pub const MASS_RANGE_KG: RangeInclusive<f64> = 0.01..=100.0;
+
+/// Every principal moment of inertia must be at least this fraction of m·L² (L the arm
+/// length). The motors alone sit at the arm ends: at a tenth of the mass they give
+/// 0.05·m·L² about roll and pitch, so 0.01 still allows a very centre-heavy vehicle while
+/// catching moments given in the wrong unit (g·cm² is 10⁻⁷ kg·m²).
+pub const MIN_INERTIA_FRACTION_OF_M_L2: f64 = 0.01;
 
 /// The ESC's phase current limit must be at least this many times the current one rotor
 /// draws turning steadily at `rotor.max_speed_rad_s`. At exactly that current the ESC would
@@ -31,6 +43,7 @@ impl Airframe {
         positive("rotor.inertia_kg_m2", r.inertia_kg_m2)?;
         positive("rotor.radius_m", r.radius_m)?;
         positive("aero.air_density_kg_m3", self.aero.air_density_kg_m3)?;
+        self.validate_mass_and_inertia()?;
         let figure_of_merit_ok =
             self.rotor_induced_torque_coefficient_n_m_s2() <= self.rotor_torque_coefficient_n_m_s2();
         if !figure_of_merit_ok {
@@ -92,6 +105,41 @@ impl Airframe {
         let reachable = available_v >= required_v; // false for NaN
         if !reachable {
             return Err(AirframeError::MaxSpeedUnreachable { required_v, available_v });
+        }
+        Ok(())
+    }
+
+    /// Mass within [`MASS_RANGE_KG`]; principal moments that a rigid body can have (each at
+    /// most the sum of the other two) and of plausible size: at least
+    /// [`MIN_INERTIA_FRACTION_OF_M_L2`]·m·L², and at most m·(L + r)², which is what the whole
+    /// mass would give at the propeller tips (r the rotor radius), farther out than any part
+    /// of the vehicle.
+    fn validate_mass_and_inertia(&self) -> Result<(), AirframeError> {
+        let (m, inertia) = (self.body.mass_kg, self.body.inertia_kg_m2);
+        if !MASS_RANGE_KG.contains(&m) {
+            let reason = format!("must be within {MASS_RANGE_KG:?} kg, got {m}");
+            return Err(AirframeError::Invalid { field: "body.mass_kg", reason });
+        }
+        let arm = self.body.arm_length_m;
+        let lo = MIN_INERTIA_FRACTION_OF_M_L2 * m * arm * arm;
+        let hi = m * (arm + self.rotor.radius_m).powi(2);
+        for (k, &i) in inertia.iter().enumerate() {
+            let others = inertia.iter().sum::<f64>() - i;
+            // Relative slack for a flat body given with rounded decimals (I_zz = I_xx + I_yy).
+            let rigid = i <= others * (1.0 + 1e-9);
+            let reason = if !rigid {
+                format!(
+                    "[{k}] = {i} exceeds the sum of the other two principal moments ({others}), which no rigid body can"
+                )
+            } else if !(lo..=hi).contains(&i) {
+                format!(
+                    "[{k}] = {i} is outside {lo:.3e}..={hi:.3e} kg·m² ({MIN_INERTIA_FRACTION_OF_M_L2}·m·L² \
+                     to m·(L + r)² for this mass, arm and rotor radius)"
+                )
+            } else {
+                continue;
+            };
+            return Err(AirframeError::Invalid { field: "body.inertia_kg_m2", reason });
         }
         Ok(())
     }
