@@ -31,7 +31,7 @@ pub struct BatteryState {
 }
 
 /// Battery model state and parameters.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Battery {
     r_int: f64,
     capacity_as: f64,
@@ -66,6 +66,23 @@ impl Battery {
 
     pub(crate) fn state(&self) -> &BatteryState {
         &self.state
+    }
+
+    /// Whether every quantity that evolves is finite (the constants are validated).
+    pub(crate) fn is_finite(&self) -> bool {
+        let s = &self.state;
+        let evolving = [
+            s.voltage_v,
+            s.ocv_v,
+            s.current_a,
+            s.consumed_mah,
+            s.consumed_j,
+            s.delivered_j,
+            s.internal_loss_j,
+            s.remaining,
+            self.v_link,
+        ];
+        evolving.iter().all(|x| x.is_finite())
     }
 
     /// Voltage at the ESCs' input now, V: the terminal voltage under the recent load,

@@ -69,6 +69,10 @@ use rotor::{DriveConstants, EscState, RotorFlow};
 pub const MAX_BODY_STEP_S: f64 = 2.0e-3;
 /// Longest `dt_s` that [`Vehicle::step`] accepts, s.
 pub const MAX_STEP_S: f64 = 1.0;
+/// Shortest `dt_s` that [`Vehicle::step`] accepts, s: a millionth of the default step. The
+/// step divides by `dt_s` (mean power, acceleration), which for a step near the smallest
+/// doubles (e.g. 1e-320) overflows to infinity or NaN.
+pub const MIN_STEP_S: f64 = 1.0e-9;
 
 /// Full physical state of the vehicle, in SI units.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -187,9 +191,12 @@ impl Vehicle {
     }
 
     /// Advances the vehicle by `dt_s` seconds with `cmd` held. Deterministic. A `dt_s` that
-    /// is not finite, not positive or above [`MAX_STEP_S`] is rejected (counted, no change).
+    /// is not finite or outside [`MIN_STEP_S`]..=[`MAX_STEP_S`] is rejected (counted in
+    /// [`Vehicle::rejected_steps`], no change). A step that would leave anything non-finite
+    /// is undone as a whole: state, ESCs, rotor readings, battery and energy ledger are as
+    /// before it (counted in [`Vehicle::numerical_faults`]).
     pub fn step(&mut self, cmd: &MotorCommand, dt_s: f64) {
-        let dt_ok = dt_s > 0.0 && dt_s <= MAX_STEP_S; // false for NaN
+        let dt_ok = (MIN_STEP_S..=MAX_STEP_S).contains(&dt_s); // false for NaN
         if !dt_ok {
             self.rejected_steps += 1;
             tracing::warn!(dt_s, "vehicle step rejected: dt out of range");
@@ -200,14 +207,42 @@ impl Vehicle {
         let n_body = (dt_s / MAX_BODY_STEP_S).ceil().max(1.0);
         let h = dt_s / n_body;
         let n_motor = (h / MAX_MOTOR_SUBSTEP_S).ceil().max(1.0);
+        // The drive's sub-step constants are set from `dt_s` at every step, so they need no
+        // undoing; everything else a sub-step changes is in the snapshot.
         self.drive.set_substeps(n_motor as u32, h / n_motor);
+        let before = self.snapshot();
         for _ in 0..n_body as u32 {
             self.substep(&setpoint, h);
+            if !self.snapshot().is_finite() {
+                // Cannot happen with a validated airframe; never hand out NaN if it does.
+                self.numerical_faults += 1;
+                tracing::error!(dt_s, "vehicle state became non-finite; step undone");
+                self.restore(before);
+                return;
+            }
         }
     }
 
+    fn snapshot(&self) -> StepSnapshot {
+        StepSnapshot {
+            state: self.state,
+            esc: self.esc,
+            rotors: self.rotors,
+            battery: self.battery,
+            ledger: self.ledger,
+        }
+    }
+
+    fn restore(&mut self, s: StepSnapshot) {
+        self.state = s.state;
+        self.esc = s.esc;
+        self.rotors = s.rotors;
+        self.battery = s.battery;
+        self.ledger = s.ledger;
+    }
+
     fn substep(&mut self, setpoint: &[f64; 4], h: f64) {
-        let before = self.state;
+        let vel_before_ned = self.state.vel_ned;
         let v_bus = self.battery.bus_voltage_v();
         let j_rotor = self.airframe.rotor.inertia_kg_m2;
         let mut force_z = 0.0;
@@ -257,15 +292,9 @@ impl Vehicle {
             let e_after = self.body.mechanical_energy_j(&self.state);
             self.ledger.contact_loss_j += (e_free - e_after).max(0.0);
         }
-        let accel_ned = (self.state.vel_ned - before.vel_ned) / h;
+        let accel_ned = (self.state.vel_ned - vel_before_ned) / h;
         let sf_ned = accel_ned - Vector3::new(0.0, 0.0, GRAVITY_M_S2);
         self.state.specific_force_frd = self.state.att_frd_to_ned.inverse_transform_vector(&sf_ned);
-        if !self.state.is_finite() {
-            // Cannot happen with a validated airframe; never hand out NaN if it does.
-            self.numerical_faults += 1;
-            tracing::error!("vehicle state became non-finite; step undone");
-            self.state = before;
-        }
     }
 
     /// The current state.
@@ -314,9 +343,39 @@ impl Vehicle {
         self.rejected_steps
     }
 
-    /// Steps undone because the state became non-finite (should stay 0).
+    /// Steps undone because something became non-finite (should stay 0).
     pub fn numerical_faults(&self) -> u64 {
         self.numerical_faults
+    }
+}
+
+/// Everything a step changes, to undo a step that went non-finite.
+#[derive(Debug, Clone, Copy)]
+struct StepSnapshot {
+    state: VehicleState,
+    esc: [EscState; 4],
+    rotors: [RotorReading; 4],
+    battery: Battery,
+    ledger: EnergyLedger,
+}
+
+impl StepSnapshot {
+    fn is_finite(&self) -> bool {
+        let l = &self.ledger;
+        let ledger = [
+            l.electrical_j,
+            l.copper_loss_j,
+            l.friction_loss_j,
+            l.rotor_aero_j,
+            l.numerical_j,
+            l.body_drag_j,
+            l.contact_loss_j,
+        ];
+        self.state.is_finite()
+            && self.esc.iter().all(|e| e.speed_ref_rad_s.is_finite() && e.integral_v.is_finite())
+            && self.rotors.iter().all(RotorReading::is_finite)
+            && self.battery.is_finite()
+            && ledger.iter().chain(&l.electrical_per_rotor_j).all(|x| x.is_finite())
     }
 }
 

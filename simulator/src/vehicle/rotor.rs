@@ -37,6 +37,15 @@ pub struct RotorReading {
     pub reaction_torque_n_m: f64,
 }
 
+impl RotorReading {
+    pub(crate) fn is_finite(&self) -> bool {
+        let r = self;
+        [r.speed_ref_rad_s, r.voltage_v, r.current_a, r.power_w, r.thrust_n, r.reaction_torque_n_m]
+            .iter()
+            .all(|x| x.is_finite())
+    }
+}
+
 /// Energy that went through one rotor during one step, J.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub(crate) struct RotorEnergy {

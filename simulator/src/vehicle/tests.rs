@@ -309,6 +309,40 @@ fn bad_steps_are_rejected_and_counted() {
 }
 
 #[test]
+fn a_vanishing_step_is_rejected_and_leaves_the_books_finite() {
+    let af = bebop();
+    let hover = MotorCommand([af.hover_command(); 4]);
+    let mut v = Vehicle::new(af.clone(), hovering(&af, -5.0));
+    v.step(&hover, 1e-320);
+    assert_eq!((v.rejected_steps(), v.numerical_faults()), (1, 0));
+    assert_eq!(v.state(), &hovering(&af, -5.0));
+    assert_eq!(v.energy_j(), 0.0);
+    // The shortest step accepted is an ordinary one.
+    v.step(&hover, MIN_STEP_S);
+    run(&mut v, hover.0, 100);
+    assert_eq!((v.rejected_steps(), v.numerical_faults()), (1, 0));
+    assert!(v.energy_j().is_finite() && v.energy_j() > 0.0, "{}", v.energy_j());
+    assert!(v.battery().voltage_v.is_finite() && v.battery().delivered_j > 0.0, "{:?}", v.battery());
+}
+
+#[test]
+fn a_step_that_goes_non_finite_is_undone_entirely() {
+    // Drag at 1e200 m/s overflows: the step produces infinities in the state and the ledger.
+    let af = bebop();
+    let mut s = hovering(&af, -5.0);
+    s.vel_ned = Vector3::new(1e200, 0.0, 0.0);
+    let mut v = Vehicle::new(af.clone(), s);
+    let (esc, battery) = (v.esc, v.battery);
+    for _ in 0..3 {
+        v.step(&MotorCommand([af.hover_command(); 4]), DT);
+    }
+    assert_eq!((v.numerical_faults(), v.rejected_steps()), (3, 0));
+    assert_eq!(v.state(), &s);
+    assert_eq!(v.ledger(), &EnergyLedger::default());
+    assert_eq!((v.esc, v.battery, *v.rotors()), (esc, battery, [RotorReading::default(); 4]));
+}
+
+#[test]
 fn battery_books_balance_and_reset_starts_a_new_flight() {
     let af = bebop();
     let mut v = Vehicle::new(af.clone(), VehicleState::at_rest(Vector3::zeros()));
