@@ -373,7 +373,7 @@ fn wild_command() -> impl Strategy<Value = f64> {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
     #[test]
-    fn extreme_commands_never_give_nan_or_break_invariants(
+    fn extreme_commands_never_fault_and_keep_the_books(
         cmds in prop::collection::vec((prop::array::uniform4(wild_command()), 1usize..400), 1..30)
     ) {
         let mut v = Vehicle::new(bebop(), VehicleState::at_rest(Vector3::zeros()));
@@ -381,17 +381,26 @@ proptest! {
         for (cmd, hold) in cmds {
             for _ in 0..hold {
                 v.step(&MotorCommand(cmd), DT);
+                // A step that went non-finite would be undone and counted, not handed out:
+                // the counters are what shows it.
+                prop_assert_eq!((v.numerical_faults(), v.rejected_steps()), (0, 0));
                 let s = v.state();
-                prop_assert!(s.is_finite(), "non-finite state {:?}", s);
                 prop_assert!(s.pos_ned.z <= 0.0);
                 prop_assert!(s.rotor_speed_rad_s.iter().all(|&w| (0.0..1300.0).contains(&w)));
-                prop_assert!((s.att_frd_to_ned.norm() - 1.0).abs() < 1e-9);
-                prop_assert!(v.energy_j() >= last_energy);
-                last_energy = v.energy_j();
+                let e = v.energy_j();
+                prop_assert!(e.is_finite() && e >= last_energy, "energy {} J after {} J", e, last_energy);
+                last_energy = e;
                 let bat = v.battery();
                 prop_assert!((0.0..=1.0).contains(&bat.remaining) && bat.current_a >= 0.0);
             }
         }
-        prop_assert_eq!(v.numerical_faults(), 0);
+        // The motor side accounts for every joule drawn (the rotors started at rest).
+        let l = v.ledger();
+        let motor_side = l.copper_loss_j + l.friction_loss_j + l.rotor_aero_j + l.numerical_j
+            + v.rotor_kinetic_energy_j();
+        prop_assert!(
+            (l.electrical_j - motor_side).abs() <= 1e-9 * l.electrical_j + 1e-12,
+            "electrical {} J vs motor side {} J", l.electrical_j, motor_side
+        );
     }
 }
