@@ -29,16 +29,19 @@ pub enum SimError {
     Param { name: String, reason: String },
 }
 
-/// How [`Sim::run_until`] ended.
+/// How [`Sim::run_until`] ended; `t_s` is the simulated time then, s.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum RunOutcome {
-    /// The predicate held at this simulated time, s.
+    /// The predicate held.
     Reached { t_s: f64 },
     /// The simulated time limit passed first.
     TimedOut { t_s: f64 },
+    /// The timeout was NaN or negative: nothing was run and the predicate was not asked.
+    InvalidTimeout { t_s: f64 },
 }
 
 impl RunOutcome {
+    /// Whether the predicate held.
     pub fn reached(&self) -> bool {
         matches!(self, RunOutcome::Reached { .. })
     }
@@ -135,9 +138,15 @@ impl Sim {
     }
 
     /// Steps until `done(self)` holds (checked before the first step and after each) or
-    /// `timeout_s` of simulated time has passed.
+    /// `timeout_s` of simulated time has passed (rounded to whole steps). `f64::INFINITY`
+    /// means no limit; a NaN or negative timeout gives [`RunOutcome::InvalidTimeout`].
     pub fn run_until(&mut self, timeout_s: f64, mut done: impl FnMut(&Sim) -> bool) -> RunOutcome {
-        let limit = self.steps + self.steps_for(timeout_s);
+        if timeout_s.is_nan() || timeout_s < 0.0 {
+            tracing::warn!(timeout_s, "run_until: timeout must be >= 0 s; nothing run");
+            return RunOutcome::InvalidTimeout { t_s: self.time_s() };
+        }
+        let max_steps = if timeout_s == f64::INFINITY { u64::MAX } else { self.steps_for(timeout_s) };
+        let limit = self.steps.saturating_add(max_steps);
         loop {
             if done(self) {
                 return RunOutcome::Reached { t_s: self.time_s() };
@@ -149,15 +158,18 @@ impl Sim {
         }
     }
 
-    /// Steps for `duration_s` of simulated time (rounded to whole steps).
+    /// Steps for `duration_s` of simulated time (rounded to whole steps). A duration that is
+    /// not finite or not positive runs nothing.
     pub fn run_for(&mut self, duration_s: f64) {
         for _ in 0..self.steps_for(duration_s) {
             self.step();
         }
     }
 
+    /// Whole steps in `duration_s` (0 unless finite and positive; saturates at `u64::MAX`).
     fn steps_for(&self, duration_s: f64) -> u64 {
         if duration_s.is_finite() && duration_s > 0.0 {
+            // A float-to-integer `as` saturates: 1e300 s gives u64::MAX steps.
             (duration_s * 1e6 / self.dt_us as f64).round() as u64
         } else {
             0

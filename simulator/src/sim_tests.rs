@@ -179,6 +179,27 @@ fn time_is_exact_and_the_world_follows_it() {
 }
 
 #[test]
+fn run_until_takes_any_timeout() {
+    let mut sim = Sim::new(&shipped("default")).unwrap();
+    // No limit: runs until the predicate holds.
+    let r = sim.run_until(f64::INFINITY, |s| s.steps() >= 5);
+    assert_eq!((r, sim.steps()), (RunOutcome::Reached { t_s: sim.time_s() }, 5));
+    // A limit too far to count in steps saturates instead of overflowing.
+    let r = sim.run_until(1e300, |s| s.steps() >= 8);
+    assert_eq!((r, sim.steps()), (RunOutcome::Reached { t_s: sim.time_s() }, 8));
+    let t_s = sim.time_s();
+    // Zero: the predicate is asked once, nothing is run.
+    assert_eq!(sim.run_until(0.0, |_| false), RunOutcome::TimedOut { t_s });
+    // NaN or negative: rejected without running or asking the predicate.
+    for bad in [f64::NAN, -1.0, f64::NEG_INFINITY] {
+        let r = sim.run_until(bad, |_| panic!("predicate asked for timeout {bad}"));
+        assert_eq!(r, RunOutcome::InvalidTimeout { t_s }, "{bad}");
+        assert!(!r.reached());
+    }
+    assert_eq!(sim.steps(), 8);
+}
+
+#[test]
 fn scenario_parameters_reach_the_autopilot() {
     let sim = Sim::new(&shipped("paper")).unwrap();
     assert_eq!(sim.autopilot().params().get("MPC_XY_VEL_MAX"), Some(ParamValue::F32(8.0)));
