@@ -90,7 +90,7 @@ pub struct RotorParams {
     pub max_speed_rad_s: f64,
     /// Rotating inertia (propeller and motor bell), kg·m².
     pub inertia_kg_m2: f64,
-    /// Propeller radius, m (momentum-theory inflow).
+    /// Propeller radius, m (momentum-theory inflow; neighbouring discs must not overlap).
     pub radius_m: f64,
 }
 

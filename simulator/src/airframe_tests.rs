@@ -75,6 +75,34 @@ fn a_3s_pack_cannot_reach_max_speed_and_a_heavy_frame_cannot_hover() {
 }
 
 #[test]
+fn overlapping_rotor_discs_are_rejected() {
+    let af = Airframe::bebop2();
+    // Quad-X: neighbouring hubs are arm·√2 apart, so a disc may reach arm·sin 45°.
+    let r_max = af.body.arm_length_m * std::f64::consts::FRAC_1_SQRT_2;
+    assert!(af.rotor.radius_m <= r_max, "shipped discs overlap: r {} m > {r_max} m", af.rotor.radius_m);
+    let mut touching = af.clone();
+    touching.rotor.radius_m = r_max * (1.0 - 1e-12);
+    touching.validate().unwrap();
+    for radius_m in [r_max * 1.001, af.body.arm_length_m, f64::NAN] {
+        let mut big = af.clone();
+        big.rotor.radius_m = radius_m;
+        match big.validate() {
+            Err(AirframeError::Invalid { field: "rotor.radius_m", .. }) => {}
+            other => panic!("radius {radius_m} m: expected Invalid(rotor.radius_m), got {other:?}"),
+        }
+    }
+    // The arm that goes with the discs is checked the same way.
+    let mut short = af.clone();
+    short.body.arm_length_m = 0.09;
+    match short.validate() {
+        Err(AirframeError::Invalid { field: "rotor.radius_m", reason }) => {
+            assert!(reason.contains("0.1273 m between hubs"), "{reason}");
+        }
+        other => panic!("arm 0.09 m: expected Invalid(rotor.radius_m), got {other:?}"),
+    }
+}
+
+#[test]
 fn mass_and_inertia_must_be_physical_and_plausible() {
     let inertia = "inertia_kg_m2 = [1.805e-3, 1.764e-3, 3.328e-3]";
     let cases = [
@@ -149,7 +177,7 @@ fn mixer_helpers_are_consistent() {
     let p = af.rotor_positions_frd();
     assert!(p[0].x > 0.0 && p[0].y > 0.0 && p[1].x < 0.0 && p[1].y < 0.0);
     assert!(p[2].x > 0.0 && p[2].y < 0.0 && p[3].x < 0.0 && p[3].y > 0.0);
-    assert!(p.iter().all(|r| (r.norm() - 0.09).abs() < 1e-12));
+    assert!(p.iter().all(|r| (r.norm() - 0.124).abs() < 1e-12));
     // Motor steady state: e = R·i + K_E·ω.
     let (e, i) = (af.steady_motor_voltage_v(w_hover), af.steady_motor_current_a(w_hover));
     assert!((e - (0.3 * i + af.back_emf_constant_v_s_rad() * w_hover)).abs() < 1e-12);
@@ -162,7 +190,7 @@ fn mixer_helpers_are_consistent() {
 
 #[test]
 fn every_shipped_parameter_has_a_documented_unit_and_source() {
-    let sources = ["[RotorS]", "[EV]", "[LiPo]", "[ISA]", "[assumed"];
+    let sources = ["[RotorS]", "[BebopS]", "[EV]", "[LiPo]", "[ISA]", "[assumed"];
     let lines: Vec<&str> = BEBOP2_TOML.lines().map(str::trim).collect();
     for (k, line) in lines.iter().enumerate() {
         let is_key = line.contains(" = ") && !line.starts_with('#');

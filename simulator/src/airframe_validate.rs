@@ -43,6 +43,7 @@ impl Airframe {
         positive("rotor.inertia_kg_m2", r.inertia_kg_m2)?;
         positive("rotor.radius_m", r.radius_m)?;
         positive("aero.air_density_kg_m3", self.aero.air_density_kg_m3)?;
+        self.validate_rotor_discs()?;
         self.validate_mass_and_inertia()?;
         let figure_of_merit_ok =
             self.rotor_induced_torque_coefficient_n_m_s2() <= self.rotor_torque_coefficient_n_m_s2();
@@ -105,6 +106,31 @@ impl Airframe {
         let reachable = available_v >= required_v; // false for NaN
         if !reachable {
             return Err(AirframeError::MaxSpeedUnreachable { required_v, available_v });
+        }
+        Ok(())
+    }
+
+    /// No two rotor discs overlap: twice the radius is at most the distance between any two
+    /// hubs. For the quad-X, whose neighbouring hubs are arm·√2 apart, that is
+    /// r ≤ arm·sin 45°; it also keeps every disc clear of the centre (r < arm).
+    fn validate_rotor_discs(&self) -> Result<(), AirframeError> {
+        let r = self.rotor.radius_m;
+        let hubs = self.rotor_positions_frd();
+        let mut gap_m = f64::INFINITY;
+        for (k, a) in hubs.iter().enumerate() {
+            for b in &hubs[k + 1..] {
+                gap_m = gap_m.min((a - b).norm());
+            }
+        }
+        let clear = 2.0 * r <= gap_m; // false for NaN
+        if !clear {
+            let reason = format!(
+                "= {r} m makes neighbouring rotor discs overlap: 2·r exceeds the {gap_m:.4} m between \
+                 hubs (at most {:.4} m for body.arm_length_m = {} m)",
+                0.5 * gap_m,
+                self.body.arm_length_m
+            );
+            return Err(AirframeError::Invalid { field: "rotor.radius_m", reason });
         }
         Ok(())
     }

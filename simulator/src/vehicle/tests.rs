@@ -87,12 +87,15 @@ fn hover_command_holds_altitude_at_plausible_power() {
     assert!((s.pos_ned.z + 2.0).abs() < 1e-3, "drifted to {}", s.pos_ned.z);
     assert!(s.vel_ned.norm() < 1e-3 && s.omega_frd.norm() < 1e-6);
     assert!(!s.on_ground);
-    // Band: ideal momentum theory for 4.93 N on four 0.1 m rotors needs 19.7 W, so no real
-    // 0.5 kg quad hovers below 20 W; Bebop 2 flies ~25 min on a 30 Wh pack, so it averages
+    // Band: ideal momentum theory for 4.93 N on four 0.075 m rotors needs 26.3 W, so no
+    // motor can hover it for less; Bebop 2 flies ~25 min on a 30 Wh pack, so it averages
     // under 72 W for everything. Hover motor power must lie between.
+    let area_m2 = std::f64::consts::PI * af.rotor.radius_m.powi(2);
+    let ideal_w = weight.powf(1.5) / (2.0 * af.aero.air_density_kg_m3 * 4.0 * area_m2).sqrt();
+    assert!((ideal_w - 26.3).abs() < 0.1, "ideal {ideal_w} W");
     let power_w: f64 = v.rotors().iter().map(|r| r.power_w).sum();
     eprintln!("hover: {power_w:.2} W, rotors {:?}", v.rotors()[0]);
-    assert!((20.0..72.0).contains(&power_w), "hover power {power_w} W");
+    assert!((ideal_w..72.0).contains(&power_w), "hover power {power_w} W");
     assert!((power_w - 4.0 * af.steady_motor_power_w(af.hover_rotor_speed_rad_s())).abs() < 1e-6);
     let e = v.energy_j();
     assert!((e - 3.0 * power_w).abs() < 1e-3 * e, "E {e} J over 3 s at {power_w} W");
