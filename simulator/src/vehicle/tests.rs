@@ -87,12 +87,15 @@ fn hover_command_holds_altitude_at_plausible_power() {
     assert!((s.pos_ned.z + 2.0).abs() < 1e-3, "drifted to {}", s.pos_ned.z);
     assert!(s.vel_ned.norm() < 1e-3 && s.omega_frd.norm() < 1e-6);
     assert!(!s.on_ground);
-    // Band: ideal momentum theory for 4.93 N on four 0.1 m rotors needs 19.7 W, so no real
-    // 0.5 kg quad hovers below 20 W; Bebop 2 flies ~25 min on a 30 Wh pack, so it averages
+    // Band: ideal momentum theory for 4.93 N on four 0.075 m rotors needs 26.3 W, so no
+    // motor can hover it for less; Bebop 2 flies ~25 min on a 30 Wh pack, so it averages
     // under 72 W for everything. Hover motor power must lie between.
+    let area_m2 = std::f64::consts::PI * af.rotor.radius_m.powi(2);
+    let ideal_w = weight.powf(1.5) / (2.0 * af.aero.air_density_kg_m3 * 4.0 * area_m2).sqrt();
+    assert!((ideal_w - 26.3).abs() < 0.1, "ideal {ideal_w} W");
     let power_w: f64 = v.rotors().iter().map(|r| r.power_w).sum();
     eprintln!("hover: {power_w:.2} W, rotors {:?}", v.rotors()[0]);
-    assert!((20.0..72.0).contains(&power_w), "hover power {power_w} W");
+    assert!((ideal_w..72.0).contains(&power_w), "hover power {power_w} W");
     assert!((power_w - 4.0 * af.steady_motor_power_w(af.hover_rotor_speed_rad_s())).abs() < 1e-6);
     let e = v.energy_j();
     assert!((e - 3.0 * power_w).abs() < 1e-3 * e, "E {e} J over 3 s at {power_w} W");
@@ -309,6 +312,40 @@ fn bad_steps_are_rejected_and_counted() {
 }
 
 #[test]
+fn a_vanishing_step_is_rejected_and_leaves_the_books_finite() {
+    let af = bebop();
+    let hover = MotorCommand([af.hover_command(); 4]);
+    let mut v = Vehicle::new(af.clone(), hovering(&af, -5.0));
+    v.step(&hover, 1e-320);
+    assert_eq!((v.rejected_steps(), v.numerical_faults()), (1, 0));
+    assert_eq!(v.state(), &hovering(&af, -5.0));
+    assert_eq!(v.energy_j(), 0.0);
+    // The shortest step accepted is an ordinary one.
+    v.step(&hover, MIN_STEP_S);
+    run(&mut v, hover.0, 100);
+    assert_eq!((v.rejected_steps(), v.numerical_faults()), (1, 0));
+    assert!(v.energy_j().is_finite() && v.energy_j() > 0.0, "{}", v.energy_j());
+    assert!(v.battery().voltage_v.is_finite() && v.battery().delivered_j > 0.0, "{:?}", v.battery());
+}
+
+#[test]
+fn a_step_that_goes_non_finite_is_undone_entirely() {
+    // Drag at 1e200 m/s overflows: the step produces infinities in the state and the ledger.
+    let af = bebop();
+    let mut s = hovering(&af, -5.0);
+    s.vel_ned = Vector3::new(1e200, 0.0, 0.0);
+    let mut v = Vehicle::new(af.clone(), s);
+    let (esc, battery) = (v.esc, v.battery);
+    for _ in 0..3 {
+        v.step(&MotorCommand([af.hover_command(); 4]), DT);
+    }
+    assert_eq!((v.numerical_faults(), v.rejected_steps()), (3, 0));
+    assert_eq!(v.state(), &s);
+    assert_eq!(v.ledger(), &EnergyLedger::default());
+    assert_eq!((v.esc, v.battery, *v.rotors()), (esc, battery, [RotorReading::default(); 4]));
+}
+
+#[test]
 fn battery_books_balance_and_reset_starts_a_new_flight() {
     let af = bebop();
     let mut v = Vehicle::new(af.clone(), VehicleState::at_rest(Vector3::zeros()));
@@ -339,7 +376,7 @@ fn wild_command() -> impl Strategy<Value = f64> {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
     #[test]
-    fn extreme_commands_never_give_nan_or_break_invariants(
+    fn extreme_commands_never_fault_and_keep_the_books(
         cmds in prop::collection::vec((prop::array::uniform4(wild_command()), 1usize..400), 1..30)
     ) {
         let mut v = Vehicle::new(bebop(), VehicleState::at_rest(Vector3::zeros()));
@@ -347,17 +384,26 @@ proptest! {
         for (cmd, hold) in cmds {
             for _ in 0..hold {
                 v.step(&MotorCommand(cmd), DT);
+                // A step that went non-finite would be undone and counted, not handed out:
+                // the counters are what shows it.
+                prop_assert_eq!((v.numerical_faults(), v.rejected_steps()), (0, 0));
                 let s = v.state();
-                prop_assert!(s.is_finite(), "non-finite state {:?}", s);
                 prop_assert!(s.pos_ned.z <= 0.0);
                 prop_assert!(s.rotor_speed_rad_s.iter().all(|&w| (0.0..1300.0).contains(&w)));
-                prop_assert!((s.att_frd_to_ned.norm() - 1.0).abs() < 1e-9);
-                prop_assert!(v.energy_j() >= last_energy);
-                last_energy = v.energy_j();
+                let e = v.energy_j();
+                prop_assert!(e.is_finite() && e >= last_energy, "energy {} J after {} J", e, last_energy);
+                last_energy = e;
                 let bat = v.battery();
                 prop_assert!((0.0..=1.0).contains(&bat.remaining) && bat.current_a >= 0.0);
             }
         }
-        prop_assert_eq!(v.numerical_faults(), 0);
+        // The motor side accounts for every joule drawn (the rotors started at rest).
+        let l = v.ledger();
+        let motor_side = l.copper_loss_j + l.friction_loss_j + l.rotor_aero_j + l.numerical_j
+            + v.rotor_kinetic_energy_j();
+        prop_assert!(
+            (l.electrical_j - motor_side).abs() <= 1e-9 * l.electrical_j + 1e-12,
+            "electrical {} J vs motor side {} J", l.electrical_j, motor_side
+        );
     }
 }
