@@ -208,6 +208,29 @@ impl GateMotion {
         }
     }
 
+    /// The instants strictly between `t0_s` and `t1_s` at which the gate turns round at a
+    /// bound, in increasing order (none for a static gate or an empty interval). Between
+    /// them the gate moves in a straight line at constant velocity.
+    pub fn turns_between(&self, t0_s: f64, t1_s: f64) -> impl Iterator<Item = f64> + use<> {
+        let l = self.half_range_m;
+        let vel = self.sign * self.speed_m_s;
+        let moving = l > 0.0 && self.speed_m_s > 0.0 && t1_s > t0_s;
+        // The unfolded coordinate `phase + L + vel·t` is a multiple of 2L at every turn.
+        let w = 2.0 * l;
+        let offset = self.phase_m + l;
+        let (k_lo, k_hi) = if moving {
+            let (u0, u1) = ((offset + vel * t0_s) / w, (offset + vel * t1_s) / w);
+            (u0.min(u1).floor() as i64 + 1, u0.max(u1).ceil() as i64 - 1)
+        } else {
+            (1, 0)
+        };
+        let count = (k_hi - k_lo + 1).max(0);
+        (0..count)
+            .map(move |i| if vel > 0.0 { k_lo + i } else { k_hi - i })
+            .map(move |k| (k as f64 * w - offset) / vel)
+            .filter(move |t| *t > t0_s && *t < t1_s)
+    }
+
     /// Time for one full back-and-forth cycle, s (`None` for a static gate).
     pub fn period_s(&self) -> Option<f64> {
         (self.half_range_m > 0.0 && self.speed_m_s > 0.0).then(|| 4.0 * self.half_range_m / self.speed_m_s)
@@ -303,6 +326,23 @@ mod tests {
         // 1 m west per 0.25 s: at −L after 0.75 s, then back east.
         let (e, v) = m.east_at(1.0);
         assert!((e + 1.0).abs() < 1e-12 && v == 4.0, "{e} {v}");
+    }
+
+    #[test]
+    fn turns_are_where_the_motion_reverses() {
+        let m = motion(0.8, 2.0, 0.0, Direction::East);
+        // At +L at 2.5 s, −L at 7.5 s, +L at 12.5 s.
+        let turns: Vec<f64> = m.turns_between(0.0, 13.0).collect();
+        assert_eq!(turns.len(), 3, "{turns:?}");
+        for (t, want) in turns.iter().zip([2.5, 7.5, 12.5]) {
+            assert!((t - want).abs() < 1e-12, "{turns:?}");
+        }
+        assert_eq!(m.turns_between(2.5, 7.5).count(), 0, "the ends are excluded");
+        let w = motion(4.0, 2.0, 1.0, Direction::West);
+        let turns: Vec<f64> = w.turns_between(0.0, 2.0).collect();
+        assert_eq!(turns.len(), 2, "{turns:?}");
+        assert!((turns[0] - 0.75).abs() < 1e-12 && (turns[1] - 1.75).abs() < 1e-12, "{turns:?}");
+        assert_eq!(motion(0.0, 2.0, 0.5, Direction::East).turns_between(0.0, 100.0).count(), 0);
     }
 
     #[test]

@@ -1,12 +1,14 @@
 //! The world the vehicle flies in: moving ring gates, the floor (`down = 0`) and walls.
 //!
 //! A pure core: `World` holds the configured solids and places the gates at the time it is
-//! advanced to; it does no I/O and reads no clock. Contact, clearance and pass-through are
-//! judged in [`scoring`]; pixels are the cameras' business.
+//! advanced to; it does no I/O and reads no clock. Closest approach within a step is worked
+//! out in [`sweep`]; contact, clearance and pass-through are judged in [`scoring`]; pixels
+//! are the cameras' business.
 
 pub mod gate;
 pub mod geometry;
 pub mod scoring;
+pub mod sweep;
 pub mod walls;
 
 use serde::{Deserialize, Serialize};
@@ -157,6 +159,12 @@ impl World {
     /// Where gate `index` is (or was, or will be) at `t_s`, without moving the world.
     pub fn gate_at(&self, index: usize, t_s: f64) -> Option<Gate> {
         Some(Gate::at(index as u32, self.gate_cfgs.get(index)?, &self.motions[index], t_s))
+    }
+
+    /// The instants strictly between `t0_s` and `t1_s` at which gate `index` turns round at
+    /// a bound, in order; between them it moves in a straight line.
+    pub fn gate_turns_s(&self, index: usize, t0_s: f64, t1_s: f64) -> impl Iterator<Item = f64> + '_ {
+        self.motions.get(index).into_iter().flat_map(move |m| m.turns_between(t0_s, t1_s))
     }
 
     /// The time the world was last advanced to, s.

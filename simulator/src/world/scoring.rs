@@ -3,16 +3,21 @@
 //! A pure core fed once per physics step with the vehicle's state, its cumulative electrical
 //! energy and the world at the same instant. Definitions (also in the scenario docs):
 //!
-//! - The vehicle is a sphere of `bounding_radius_m` around its centre of mass.
+//! - The vehicle is a sphere of `bounding_radius_m` around its centre of mass, whose centre
+//!   moves along the straight chord between two steps.
 //! - **Crossing** a gate: the centre goes from behind the gate plane (relative to the moving
 //!   gate, along its axis) to on or beyond it between two steps; the crossing instant, point,
-//!   energy and path length are interpolated linearly within the step. The first forward
-//!   crossing of each gate is the one that counts; it is **inside** when the centre's radial
-//!   distance from the ring centre at that instant is below the opening radius.
-//! - **Contact**: sphere vs ring (torus signed distance < radius), sphere vs wall (box signed
-//!   distance < radius), and the floor when the vehicle touches down too fast (vertical or
-//!   horizontal speed over the limits on the step before ground contact). Resting on the floor
-//!   and a normal landing are not contact. Each new contact is counted; the first is kept.
+//!   energy and path length are interpolated linearly within the step, and the ring is placed
+//!   where it is at that instant (exactly, even if it turned at a bound within the step). The
+//!   first forward crossing of each gate is the one that counts; it is **inside** when the
+//!   centre's radial distance from the ring centre at that instant is below the opening
+//!   radius.
+//! - **Contact** and **clearance** are judged over the whole of every step, not only at its
+//!   ends (see [`super::sweep`]): sphere vs ring (torus signed distance < radius, in the
+//!   ring's moving frame), sphere vs wall (box signed distance < radius), and the floor when
+//!   the vehicle touches down too fast (vertical or horizontal speed over the limits on the
+//!   step before ground contact). Resting on the floor and a normal landing are not contact.
+//!   Each new contact is counted, at the instant it began; the first is kept.
 //! - **Passed**: every gate crossed inside its opening and no ring contact at any time.
 //! - **Segment** (what `flight_time_s`, `path_length_m` and `energy_j` cover): from the start
 //!   event (leaving the ground by default, or a mark such as the start of offboard flight) to
@@ -23,42 +28,21 @@
 //! Not for: deciding anything about the flight (the autopilot and companion do that).
 
 mod config;
+mod contact;
 mod report;
-
-use nalgebra::Vector3;
 
 pub use config::{ScoringConfig, SegmentStart};
 pub use report::{Collision, CollisionKind, FlightScore, GateCrossing, GateScore};
 
 use super::World;
+use super::sweep::{self, Chord};
 use crate::vehicle::VehicleState;
+use contact::{ContactLog, Motion};
 
 #[derive(Debug, Clone, Copy)]
 struct Track {
-    prev_center_ned: Vector3<f64>,
     touching: bool,
     score: GateScore,
-}
-
-/// Contact bookkeeping, kept apart so it can be updated while the gate tracks are borrowed.
-#[derive(Debug, Clone, Copy, Default)]
-struct ContactLog {
-    first: Option<Collision>,
-    count: u32,
-    last_s: Option<f64>,
-}
-
-impl ContactLog {
-    fn record(&mut self, t_s: f64, kind: CollisionKind, state: &VehicleState) {
-        self.count += 1;
-        self.last_s = Some(t_s);
-        if self.first.is_none() {
-            let p = state.pos_ned;
-            self.first =
-                Some(Collision { t_s, kind, pos_ned_m: [p.x, p.y, p.z], speed_m_s: state.vel_ned.norm() });
-        }
-        tracing::debug!(t_s, ?kind, "contact");
-    }
 }
 
 /// Time, cumulative energy and cumulative path length at one instant.
@@ -107,7 +91,6 @@ impl Scorer {
             .gates()
             .iter()
             .map(|g| Track {
-                prev_center_ned: g.center_ned,
                 touching: false,
                 score: GateScore { id: g.id, crossing: None, min_clearance_m: f64::INFINITY, contact: false },
             })
@@ -133,7 +116,12 @@ impl Scorer {
             rest_since_s: None,
             stopped_at_s: None,
         };
-        s.check_contacts(t_s, initial, world);
+        let p = initial.pos_ned;
+        let at_rest = Chord { t0_s: t_s, t1_s: t_s, p0_ned: p, p1_ned: p };
+        s.check_contacts(
+            &Motion { chord: at_rest, vel0_ned: initial.vel_ned, vel1_ned: initial.vel_ned },
+            world,
+        );
         if cfg.segment_start == SegmentStart::LeaveGround && !initial.on_ground {
             s.start_segment();
         }
@@ -181,25 +169,30 @@ impl Scorer {
         }
 
         // Gate plane crossings, relative to the moving gate, interpolated within the step.
+        let chord = Chord { t0_s: self.prev_t_s, t1_s: t_s, p0_ned: p0, p1_ned: p1 };
         let mut crossed_at: Option<f64> = None;
-        for (track, gate) in self.tracks.iter_mut().zip(world.gates()) {
-            let axis = gate.axis_ned.into_inner();
-            let s0 = (p0 - track.prev_center_ned).dot(&axis);
-            let s1 = (p1 - gate.center_ned).dot(&axis);
+        for (i, track) in self.tracks.iter_mut().enumerate() {
+            let (Some(g0), Some(g1)) = (world.gate_at(i, chord.t0_s), world.gate_at(i, t_s)) else {
+                continue;
+            };
+            let axis = g1.axis_ned.into_inner();
+            let s0 = (p0 - g0.center_ned).dot(&axis);
+            let s1 = (p1 - g1.center_ned).dot(&axis);
             if track.score.crossing.is_none() && s0 < 0.0 && s1 >= 0.0 {
                 let f = s0 / (s0 - s1);
+                let t = self.prev_t_s + (t_s - self.prev_t_s) * f;
                 let p = p0 + (p1 - p0) * f;
-                let rel = p - (track.prev_center_ned + (gate.center_ned - track.prev_center_ned) * f);
+                let gate = world.gate_at(i, t).unwrap_or(g1);
+                let rel = p - gate.center_ned;
                 let radial = (rel - axis * rel.dot(&axis)).norm();
                 track.score.crossing = Some(GateCrossing {
-                    t_s: self.prev_t_s + (t_s - self.prev_t_s) * f,
+                    t_s: t,
                     pos_ned_m: [p.x, p.y, p.z],
                     radial_offset_m: radial,
                     inside_opening: radial < gate.opening_radius_m(),
                 });
                 crossed_at = Some(crossed_at.map_or(f, |g| g.max(f)));
             }
-            track.prev_center_ned = gate.center_ned;
         }
         if let (Some(f), None, Some(_)) = (crossed_at, self.seg_end, self.seg_start)
             && self.tracks.iter().all(|t| t.score.crossing.is_some())
@@ -217,11 +210,11 @@ impl Scorer {
             if v.z > self.cfg.max_touchdown_down_speed_m_s
                 || v.xy().norm() > self.cfg.max_touchdown_horizontal_speed_m_s
             {
-                self.contacts.record(t_s, CollisionKind::Ground, &self.prev);
+                self.contacts.record(t_s, CollisionKind::Ground, self.prev.pos_ned, v.norm());
             }
         }
         self.ground_contact = state.on_ground;
-        self.check_contacts(t_s, state, world);
+        self.check_contacts(&Motion { chord, vel0_ned: self.prev.vel_ned, vel1_ned: state.vel_ned }, world);
 
         // Coming to rest after passing.
         if self.passed_at_s().is_some() && self.stopped_at_s.is_none() {
@@ -241,27 +234,29 @@ impl Scorer {
         self.prev_energy_j = energy_j;
     }
 
-    /// Clearances and sphere contacts with rings and walls at one instant.
-    fn check_contacts(&mut self, t_s: f64, state: &VehicleState, world: &World) {
-        let p = state.pos_ned;
-        for (track, gate) in self.tracks.iter_mut().zip(world.gates()) {
-            let clearance = gate.torus().signed_distance(&p) - self.radius_m;
-            track.score.min_clearance_m = track.score.min_clearance_m.min(clearance);
-            let touching = clearance < 0.0;
-            if touching && !track.touching {
-                track.score.contact = true;
-                self.contacts.record(t_s, CollisionKind::Gate { id: gate.id }, state);
+    /// Clearances and sphere contacts with rings and walls over one step.
+    fn check_contacts(&mut self, motion: &Motion, world: &World) {
+        let (chord, r) = (&motion.chord, self.radius_m);
+        for (i, track) in self.tracks.iter_mut().enumerate() {
+            let score = &mut track.score;
+            let sw = sweep::ring(world, i, chord, r, score.min_clearance_m.max(0.0));
+            if let Some((min_m, _)) = sw.min {
+                score.min_clearance_m = score.min_clearance_m.min(min_m);
             }
-            track.touching = touching;
+            let kind = CollisionKind::Gate { id: score.id };
+            let clearance = |t: f64| sweep::ring_clearance(world, i, chord, r, t);
+            if self.contacts.book(&sw, &mut track.touching, kind, motion, clearance) {
+                score.contact = true;
+            }
         }
-        for (i, (touching_before, wall)) in self.wall_touching.iter_mut().zip(world.walls()).enumerate() {
-            let clearance = wall.aabb.signed_distance(&p) - self.radius_m;
-            self.min_wall_clearance_m = self.min_wall_clearance_m.min(clearance);
-            let touching = clearance < 0.0;
-            if touching && !*touching_before {
-                self.contacts.record(t_s, CollisionKind::Wall { index: i as u32 }, state);
+        for (i, (touching, wall)) in self.wall_touching.iter_mut().zip(world.walls()).enumerate() {
+            let sw = sweep::wall(&wall.aabb, chord, r, self.min_wall_clearance_m.max(0.0));
+            if let Some((min_m, _)) = sw.min {
+                self.min_wall_clearance_m = self.min_wall_clearance_m.min(min_m);
             }
-            *touching_before = touching;
+            let kind = CollisionKind::Wall { index: i as u32 };
+            let clearance = |t: f64| wall.aabb.signed_distance(&chord.at(t)) - r;
+            self.contacts.book(&sw, touching, kind, motion, clearance);
         }
     }
 

@@ -1,7 +1,8 @@
 //! Scoring against scripted trajectories whose right answers are known in closed form.
 
 use super::*;
-use crate::world::{GateConfig, RoomConfig, WorldConfig};
+use crate::world::{GateConfig, RoomConfig, WallConfig, WorldConfig};
+use nalgebra::Vector3;
 
 const R: f64 = 0.2;
 const DT: f64 = 1e-3;
@@ -26,11 +27,22 @@ fn fly(
     t_end: f64,
     traj: impl Fn(f64) -> (Vector3<f64>, Vector3<f64>, bool),
 ) -> FlightScore {
+    fly_steps(w, cfg, DT, t_end, traj)
+}
+
+/// [`fly`] in steps of `dt`.
+fn fly_steps(
+    w: &mut World,
+    cfg: &ScoringConfig,
+    dt: f64,
+    t_end: f64,
+    traj: impl Fn(f64) -> (Vector3<f64>, Vector3<f64>, bool),
+) -> FlightScore {
     let (p, v, g) = traj(0.0);
     let mut scorer = Scorer::new(cfg, R, w, &state(p, v, g), 0.0, 0.0).with_label("test", 9);
-    let steps = (t_end / DT).round() as u64;
+    let steps = (t_end / dt).round() as u64;
     for k in 1..=steps {
-        let t = k as f64 * DT;
+        let t = k as f64 * dt;
         w.advance_to(t);
         let (p, v, g) = traj(t);
         scorer.update(t, &state(p, v, g), 10.0 * t, w);
@@ -128,6 +140,85 @@ fn walls_are_hit_by_the_sphere() {
     assert_eq!(c.kind, CollisionKind::Wall { index: 0 });
     assert!((c.pos_ned_m[0] - 3.8).abs() < 2.0 * DT * 2.0, "{:?}", c.pos_ned_m);
     assert!(s.min_clearance_m.is_none() && s.min_wall_clearance_m.unwrap() < 0.0);
+}
+
+/// The longest step a scenario accepts.
+const LONG_DT: f64 = 0.02;
+
+#[test]
+fn a_step_through_the_tube_is_contact_though_both_ends_are_clear() {
+    // 10 m/s, centre 0.62 m off axis; the steps end 0.1 m either side of the plane, where
+    // the sphere is 0.0008 m clear, but in the plane it is 0.62 + 0.2 − 0.8 = 0.02 m into it.
+    let mut w = world(vec![static_gate(4.0)], false);
+    let traj = |t: f64| (Vector3::new(0.1 + 10.0 * t, 0.62, -1.5), Vector3::new(10.0, 0.0, 0.0), false);
+    let s = fly_steps(&mut w, &ScoringConfig::default(), LONG_DT, 0.6, traj);
+    assert!(s.gates[0].crossing.unwrap().inside_opening);
+    assert!(s.gates[0].contact && !s.passed, "{s:?}");
+    assert!((s.min_clearance_m.unwrap() + 0.02).abs() < 1e-9, "{:?}", s.min_clearance_m);
+    // Counted once, from where the sphere first touches: 0.098 m before the plane.
+    let c = s.collision.unwrap();
+    let touch_n = 4.0 - (0.25f64.powi(2) - 0.23f64.powi(2)).sqrt();
+    assert_eq!((s.collision_count, c.kind), (1, CollisionKind::Gate { id: 0 }));
+    assert!((c.pos_ned_m[0] - touch_n).abs() < 1e-9, "{:?}", c.pos_ned_m);
+    assert!((c.t_s - (touch_n - 0.1) / 10.0).abs() < 1e-9 && (c.speed_m_s - 10.0).abs() < 1e-12);
+}
+
+#[test]
+fn a_ring_sweeping_over_a_waiting_vehicle_is_contact() {
+    // A 30 m/s gate moves 0.6 m a step; the vehicle waits 0.2 m behind its plane, where a
+    // tube passing within 0.15 m of it sideways touches it. Both sides of the ring pass it
+    // between steps: at the steps they are 0.3 m, then 0.2 m, to either side.
+    let gate = GateConfig { speed_m_s: 30.0, half_range_m: 10.0, ..GateConfig::at_depth(4.0) };
+    let mut w = world(vec![gate], false);
+    let traj = |_| (Vector3::new(4.2, 2.35, -1.5), Vector3::zeros(), false);
+    let s = fly_steps(&mut w, &ScoringConfig::default(), LONG_DT, 0.3, traj);
+    assert_eq!(s.collision_count, 2, "{s:?}");
+    assert!((s.min_clearance_m.unwrap() - (0.2 - 0.05 - 0.2)).abs() < 1e-9, "{:?}", s.min_clearance_m);
+    // The first touch: the tube's outer edge 0.15 m short of the vehicle, sideways.
+    let first = s.collision.unwrap();
+    let t_touch = (2.35 - (0.25f64.powi(2) - 0.04).sqrt() - 0.85) / 30.0;
+    assert!((first.t_s - t_touch).abs() < 1e-9 && first.speed_m_s == 0.0, "{first:?}");
+}
+
+#[test]
+fn a_gate_turning_within_a_step_is_followed() {
+    // 4 m/s within ±2 m, at the +2 m bound at t = 0.41 s, halfway through a 20 ms step; the
+    // vehicle waits beside the bound, 0.02 m into where the tube turns but 0.02 m clear of
+    // where it is at both ends of the step.
+    let gate = GateConfig { speed_m_s: 4.0, phase_m: 0.36, ..GateConfig::at_depth(4.0) };
+    let mut w = world(vec![gate], false);
+    let traj = |_| (Vector3::new(4.0, 2.0 + 0.85 + 0.05 + R - 0.02, -1.5), Vector3::zeros(), false);
+    let s = fly_steps(&mut w, &ScoringConfig::default(), LONG_DT, 0.6, traj);
+    assert!(s.gates[0].contact && s.collision_count == 1, "{s:?}");
+    assert!((s.min_clearance_m.unwrap() + 0.02).abs() < 1e-9, "{:?}", s.min_clearance_m);
+}
+
+#[test]
+fn the_crossing_finds_the_gate_where_it_turned() {
+    // As above; the vehicle crosses the plane at East 2 just as the gate turns there. Between
+    // the step's ends (gate at 1.96 m both times) a straight line would put it 0.04 m off.
+    let gate = GateConfig { speed_m_s: 4.0, phase_m: 0.36, ..GateConfig::at_depth(4.0) };
+    let mut w = world(vec![gate], false);
+    let traj =
+        |t: f64| (Vector3::new(4.0 + 10.0 * (t - 0.41), 2.0, -1.5), Vector3::new(10.0, 0.0, 0.0), false);
+    let s = fly_steps(&mut w, &ScoringConfig::default(), LONG_DT, 0.6, traj);
+    let c = s.gates[0].crossing.unwrap();
+    assert!((c.t_s - 0.41).abs() < 1e-9, "{c:?}");
+    assert!(c.radial_offset_m < 1e-9, "{c:?}");
+}
+
+#[test]
+fn a_wall_corner_clipped_between_steps_is_contact() {
+    // A 0.06 m thick fin whose edge is 0.19 m beside the line: each step's end is 0.07 m
+    // short of or past it (0.0025 m clear), but alongside it the sphere is 0.01 m into it.
+    let fin = WallConfig { min_ned: [1.97, 0.19, -3.0], max_ned: [2.03, 1.0, 0.0], texture_seed: None };
+    let cfg = WorldConfig { gates: vec![], room: None, walls: vec![fin], texture_seed: 1 };
+    let mut w = World::new(&cfg).unwrap();
+    let traj = |t: f64| (Vector3::new(-0.1 + 10.0 * t, 0.0, -1.5), Vector3::new(10.0, 0.0, 0.0), false);
+    let s = fly_steps(&mut w, &ScoringConfig::default(), LONG_DT, 0.4, traj);
+    let c = s.collision.expect("the fin is hit");
+    assert_eq!((c.kind, s.collision_count), (CollisionKind::Wall { index: 0 }, 1));
+    assert!((s.min_wall_clearance_m.unwrap() + 0.01).abs() < 1e-9, "{:?}", s.min_wall_clearance_m);
 }
 
 /// Climbs from the floor, then descends at `sink` m/s and touches down at t = 2 s.
