@@ -18,12 +18,16 @@
 //!   the vehicle touches down too fast (vertical or horizontal speed over the limits on the
 //!   step before ground contact). Resting on the floor and a normal landing are not contact.
 //!   Each new contact is counted, at the instant it began; the first is kept.
-//! - **Passed**: every gate crossed inside its opening and no ring contact at any time.
+//! - **Passed**: every gate crossed inside its opening and no ring contact at any time. The
+//!   **passage** is the crossing of the last gate to be crossed. Neither depends on the
+//!   segment.
 //! - **Segment** (what `flight_time_s`, `path_length_m` and `energy_j` cover): from the start
 //!   event (leaving the ground by default, or a mark such as the start of offboard flight) to
-//!   the crossing of the last gate; while that has not happened, up to the latest step.
+//!   the passage; while that has not happened (or if the segment began only after it), up to
+//!   the latest step.
 //! - **Stopped safely**: after passing, the speed stayed below `rest_speed_m_s` for
-//!   `rest_dwell_s` (hover or landed), with no contact at or after the passage.
+//!   `rest_dwell_s` (hover or landed), and the vehicle was in contact with nothing at or
+//!   after the passage (a contact that began earlier and lasted past it counts).
 //!
 //! Not for: deciding anything about the flight (the autopilot and companion do that).
 
@@ -71,6 +75,7 @@ pub struct Scorer {
     min_wall_clearance_m: f64,
     seg_start: Option<Mark>,
     seg_end: Option<Mark>,
+    passage: Option<Mark>,
     path_m: f64,
     max_speed_m_s: f64,
     rest_since_s: Option<f64>,
@@ -111,6 +116,7 @@ impl Scorer {
             min_wall_clearance_m: f64::INFINITY,
             seg_start: None,
             seg_end: None,
+            passage: None,
             path_m: 0.0,
             max_speed_m_s: initial.vel_ned.norm(),
             rest_since_s: None,
@@ -194,14 +200,17 @@ impl Scorer {
                 crossed_at = Some(crossed_at.map_or(f, |g| g.max(f)));
             }
         }
-        if let (Some(f), None, Some(_)) = (crossed_at, self.seg_end, self.seg_start)
+        if let (Some(f), None) = (crossed_at, self.passage)
             && self.tracks.iter().all(|t| t.score.crossing.is_some())
         {
-            self.seg_end = Some(Mark {
+            self.passage = Some(Mark {
                 t_s: self.prev_t_s + (t_s - self.prev_t_s) * f,
                 energy_j: self.prev_energy_j + (energy_j - self.prev_energy_j) * f,
                 path_m: self.path_m + step_m * f,
             });
+            if self.seg_start.is_some() {
+                self.seg_end = self.passage;
+            }
         }
 
         // Touchdown: judged on the velocity of the step before the floor took the weight.
@@ -262,7 +271,7 @@ impl Scorer {
 
     /// When every gate had been crossed inside its opening with no ring contact so far.
     fn passed_at_s(&self) -> Option<f64> {
-        let end = self.seg_end?;
+        let end = self.passage?;
         let clean = !self.tracks.is_empty()
             && self
                 .tracks
@@ -286,7 +295,7 @@ impl Scorer {
         let passed_at = self.passed_at_s();
         let passed = passed_at.is_some();
         let stopped_safely = match (passed_at, self.stopped_at_s) {
-            (Some(p), Some(_)) => self.contacts.last_s.is_none_or(|c| c < p),
+            (Some(p), Some(_)) => self.contacts.last_touch_s.is_none_or(|c| c < p),
             _ => false,
         };
         let now = Mark { t_s: self.prev_t_s, energy_j: self.prev_energy_j, path_m: self.path_m };

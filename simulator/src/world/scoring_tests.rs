@@ -221,6 +221,39 @@ fn a_wall_corner_clipped_between_steps_is_contact() {
     assert!((s.min_wall_clearance_m.unwrap() + 0.01).abs() < 1e-9, "{:?}", s.min_wall_clearance_m);
 }
 
+#[test]
+fn passing_does_not_wait_for_the_segment() {
+    // A manual segment that is never started: the gate is still passed, with no segment.
+    let mut w = world(vec![static_gate(4.0)], false);
+    let cfg = ScoringConfig { segment_start: SegmentStart::Manual, ..ScoringConfig::default() };
+    let s = fly(&mut w, &cfg, 3.0, straight(0.0, 2.0));
+    assert!(s.gates[0].crossing.unwrap().inside_opening);
+    assert!(s.passed, "{s:?}");
+    assert_eq!((s.segment_start_s, s.segment_end_s, s.flight_time_s), (None, None, 0.0));
+}
+
+#[test]
+fn a_contact_lasting_past_the_passage_spoils_the_stop() {
+    // A box just beyond the plane, inside the opening: the sphere touches it 0.14 m before the
+    // plane and the vehicle stops against it, 0.02 m beyond the plane.
+    let block = WallConfig { min_ned: [4.06, -0.3, -1.8], max_ned: [4.3, 0.3, -1.2], texture_seed: None };
+    let cfg = WorldConfig { gates: vec![static_gate(4.0)], room: None, walls: vec![block], texture_seed: 1 };
+    let mut w = World::new(&cfg).unwrap();
+    let traj = |t: f64| {
+        let n = -1.0 + 2.0 * t;
+        if n < 4.02 {
+            (Vector3::new(n, 0.0, -1.5), Vector3::new(2.0, 0.0, 0.0), false)
+        } else {
+            (Vector3::new(4.02, 0.0, -1.5), Vector3::zeros(), false)
+        }
+    };
+    let s = fly(&mut w, &ScoringConfig::default(), 4.0, traj);
+    assert!(s.passed && s.stopped_at_s.is_some(), "{s:?}");
+    let c = s.collision.unwrap();
+    assert!(c.t_s < s.segment_end_s.unwrap(), "{c:?}");
+    assert!(!s.stopped_safely && !s.success, "{s:?}");
+}
+
 /// Climbs from the floor, then descends at `sink` m/s and touches down at t = 2 s.
 fn hop(sink: f64) -> impl Fn(f64) -> (Vector3<f64>, Vector3<f64>, bool) {
     move |t| {

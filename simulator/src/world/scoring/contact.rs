@@ -1,5 +1,6 @@
-//! Contact bookkeeping for the scorer: which contacts are new and the instant each began
-//! (found within the step). Not for geometry (that is [`crate::world::sweep`]).
+//! Contact bookkeeping for the scorer: which contacts are new, the instant each began (found
+//! within the step), and the latest instant the vehicle was in contact with anything. Not
+//! for geometry (that is [`crate::world::sweep`]).
 
 use nalgebra::Vector3;
 
@@ -11,20 +12,25 @@ use crate::world::sweep::{self, Chord, Sweep};
 pub(super) struct ContactLog {
     pub(super) first: Option<Collision>,
     pub(super) count: u32,
-    /// When the latest new contact began, s.
-    pub(super) last_s: Option<f64>,
+    /// The latest instant the vehicle was in contact with anything, s.
+    pub(super) last_touch_s: Option<f64>,
 }
 
 impl ContactLog {
     /// A new contact that began at `t_s` at `pos_ned`.
     pub(super) fn record(&mut self, t_s: f64, kind: CollisionKind, pos_ned: Vector3<f64>, speed_m_s: f64) {
         self.count += 1;
-        self.last_s = Some(t_s);
+        self.touch(t_s);
         if self.first.is_none() {
             let p = pos_ned;
             self.first = Some(Collision { t_s, kind, pos_ned_m: [p.x, p.y, p.z], speed_m_s });
         }
         tracing::debug!(t_s, ?kind, "contact");
+    }
+
+    /// In contact (new or continuing) at `t_s`.
+    fn touch(&mut self, t_s: f64) {
+        self.last_touch_s = Some(self.last_touch_s.map_or(t_s, |l| l.max(t_s)));
     }
 
     /// Books one step's sweep against one solid whose clearance at time t is `clearance(t)`;
@@ -40,7 +46,9 @@ impl ContactLog {
     ) -> bool {
         let was_touching = std::mem::replace(touching, sweep.end_m < 0.0);
         let Some((_, t_min)) = sweep.min.filter(|(m, _)| *m < 0.0) else { return false };
-        let t0 = motion.chord.t0_s;
+        let (t0, t1) = (motion.chord.t0_s, motion.chord.t1_s);
+        let last = if *touching { t1 } else { sweep::boundary(&clearance, t_min, t1) };
+        self.touch(last);
         if was_touching {
             return false;
         }
