@@ -245,6 +245,7 @@ impl Scenario {
         {
             return Err(invalid("vehicle.start_east_m", "puts the vehicle in a room wall"));
         }
+        self.check_start_clear()?;
         for (name, value) in &self.autopilot {
             let ok_name = !name.is_empty()
                 && name.len() <= 16
@@ -259,6 +260,28 @@ impl Scenario {
                 return Err(invalid(
                     format!("autopilot.{name}"),
                     format!("must be a finite number, got {value}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The vehicle's bounding sphere, standing at the start, must be clear of every wall.
+    fn check_start_clear(&self) -> Result<(), ScenarioError> {
+        let world = self.world_config();
+        let (start, r) = (self.start_pos_ned(), self.vehicle.bounding_radius_m);
+        for (i, wall) in world.walls().iter().enumerate() {
+            let clearance = wall.aabb.signed_distance(&start) - r;
+            if clearance <= 0.0 {
+                return Err(invalid(
+                    world.wall_field(i),
+                    format!(
+                        "the vehicle's {r} m bounding sphere at the start (North 0, East {} m, on the \
+                         floor) is {} m into the {}; it must start clear of every wall",
+                        start.y,
+                        -clearance,
+                        world.wall_name(i)
+                    ),
                 ));
             }
         }

@@ -84,11 +84,28 @@ fn errors_name_the_field() {
         ("name = \"x\"\nseed = 1\n[scoring]\nrest_speed_m_s = -1.0\n", "scoring.rest_speed_m_s"),
         ("name = \"x\"\nseed = 1\n[autopilot]\nmpc_xy = 1.0\n", "autopilot.mpc_xy"),
         ("name = \"\"\nseed = 1\n", "name"),
+        // The start sphere (0.2 m) touching the south room wall, or inside a box.
+        ("name = \"x\"\nseed = 1\n[room]\nbehind_start_m = 0.1\n", "room.behind_start_m"),
+        (
+            "name = \"x\"\nseed = 1\n[[walls]]\nmin_ned = [-1.0, -1.0, -3.0]\nmax_ned = [1.0, 1.0, 0.0]\n",
+            "walls[0]",
+        ),
+        // The deepest ring's 0.05 m tube buried in the north wall.
+        (
+            "name = \"x\"\nseed = 1\n[[gates]]\ndepth_m = 4.0\n[room]\nbeyond_last_gate_m = 0.01\n",
+            "room.beyond_last_gate_m",
+        ),
     ];
     for (text, field) in cases {
         let err = Scenario::from_toml_str(text).expect_err(text).to_string();
         assert!(err.contains(field), "error for {text:?} should name {field}: {err}");
     }
+}
+
+#[test]
+fn a_start_just_clear_of_the_walls_is_accepted() {
+    let text = "name = \"x\"\nseed = 1\n[room]\nbehind_start_m = 0.21\nbeyond_last_gate_m = 0.21\n";
+    Scenario::from_toml_str(text).unwrap();
 }
 
 #[test]

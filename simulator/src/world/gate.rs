@@ -11,7 +11,7 @@ use nalgebra::{Unit, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::WorldError;
-use super::geometry::Torus;
+use super::geometry::{Aabb, Torus};
 
 /// Which way along East a gate starts moving.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -156,6 +156,28 @@ impl GateConfig {
             ));
         }
         Ok(())
+    }
+
+    /// Outer radius of the ring (ring centre → outer tube surface), m.
+    pub fn outer_radius_m(&self) -> f64 {
+        self.major_radius_m + self.minor_radius_m
+    }
+
+    /// The box the ring sweeps over all time: its plane ± the tube radius along North, the
+    /// bounce range (or the fixed position of a static gate) ± the outer radius along East,
+    /// and the centre height ± the outer radius.
+    pub fn swept_box(&self) -> Aabb {
+        let outer = self.outer_radius_m();
+        let (east_lo, east_hi) = if self.speed_m_s > 0.0 && self.half_range_m > 0.0 {
+            (-self.half_range_m, self.half_range_m)
+        } else {
+            (self.phase_m, self.phase_m)
+        };
+        let down = -self.center_height_m;
+        Aabb {
+            min_ned: Vector3::new(self.depth_m - self.minor_radius_m, east_lo - outer, down - outer),
+            max_ned: Vector3::new(self.depth_m + self.minor_radius_m, east_hi + outer, down + outer),
+        }
     }
 }
 

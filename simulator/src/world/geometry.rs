@@ -42,6 +42,11 @@ impl Aabb {
         let inside = q.max().min(0.0);
         outside + inside
     }
+
+    /// Whether the two boxes share any point (touching counts).
+    pub fn overlaps(&self, other: &Aabb) -> bool {
+        (0..3).all(|k| self.min_ned[k] <= other.max_ned[k] && other.min_ned[k] <= self.max_ned[k])
+    }
 }
 
 #[cfg(test)]
@@ -68,5 +73,9 @@ mod tests {
         let b = Aabb { min_ned: Vector3::new(0.0, 0.0, -3.0), max_ned: Vector3::new(1.0, 1.0, 0.0) };
         assert!((b.signed_distance(&Vector3::new(2.0, 0.5, -1.0)) - 1.0).abs() < 1e-12);
         assert!((b.signed_distance(&Vector3::new(0.5, 0.5, -1.0)) + 0.5).abs() < 1e-12);
+        let touching = Aabb { min_ned: Vector3::new(1.0, 0.5, -1.0), max_ned: Vector3::new(2.0, 2.0, 0.0) };
+        assert!(b.overlaps(&touching) && touching.overlaps(&b));
+        let apart = Aabb { min_ned: Vector3::new(0.2, 1.01, -1.0), max_ned: Vector3::new(0.5, 2.0, 0.0) };
+        assert!(!b.overlaps(&apart));
     }
 }

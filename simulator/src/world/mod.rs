@@ -1,7 +1,8 @@
 //! The world the vehicle flies in: moving ring gates, the floor (`down = 0`) and walls.
 //!
 //! A pure core: `World` holds the configured solids and places the gates at the time it is
-//! advanced to; it does no I/O and reads no clock. Closest approach within a step is worked
+//! advanced to; it does no I/O and reads no clock. [`WorldConfig::validate`] keeps the solids
+//! apart (rings clear of walls). Closest approach within a step is worked
 //! out in [`sweep`]; contact, clearance and pass-through are judged in [`scoring`]; pixels
 //! are the cameras' business.
 
@@ -42,6 +43,7 @@ pub struct WorldConfig {
 }
 
 impl WorldConfig {
+    /// Checks ranges and that every gate's swept ring is clear of every wall.
     pub fn validate(&self) -> Result<(), WorldError> {
         if self.gates.len() > 64 {
             return Err(WorldError::Invalid {
@@ -54,31 +56,30 @@ impl WorldConfig {
         }
         if let Some(room) = &self.room {
             room.validate()?;
-            for (i, g) in self.gates.iter().enumerate() {
-                let reach = g.half_range_m + g.major_radius_m + g.minor_radius_m;
-                if reach >= room.half_width_m {
-                    return Err(WorldError::Invalid {
-                        field: "room.half_width_m".into(),
-                        reason: format!(
-                            "gate {i} sweeps out to ±{reach} m East, which does not fit in ±{} m",
-                            room.half_width_m
-                        ),
-                    });
-                }
-                let top = g.center_height_m + g.major_radius_m + g.minor_radius_m;
-                if room.ceiling && top >= room.height_m {
-                    return Err(WorldError::Invalid {
-                        field: "room.height_m".into(),
-                        reason: format!(
-                            "gate {i} reaches {top} m up, above the ceiling at {} m",
-                            room.height_m
-                        ),
-                    });
-                }
-            }
         }
         for (i, w) in self.walls.iter().enumerate() {
             w.validate(i)?;
+        }
+        let walls = self.walls();
+        for (i, g) in self.gates.iter().enumerate() {
+            let swept = g.swept_box();
+            if let Some(j) = walls.iter().position(|w| swept.overlaps(&w.aabb)) {
+                let (lo, hi) = (swept.min_ned, swept.max_ned);
+                return Err(WorldError::Invalid {
+                    field: self.wall_field(j),
+                    reason: format!(
+                        "gate {i}'s ring sweeps North {}..{} m, East {}..{} m, height {}..{} m, \
+                         which reaches into the {}",
+                        lo.x,
+                        hi.x,
+                        lo.y,
+                        hi.y,
+                        -hi.z,
+                        -lo.z,
+                        self.wall_name(j)
+                    ),
+                });
+            }
         }
         Ok(())
     }
@@ -86,6 +87,53 @@ impl WorldConfig {
     /// North of the deepest gate plane (0 without gates).
     pub fn max_depth_m(&self) -> f64 {
         self.gates.iter().map(|g| g.depth_m).fold(0.0, f64::max)
+    }
+
+    /// Every wall of the world: the room's (north, south, east, west, ceiling), then the
+    /// explicit boxes, with their texture seeds.
+    pub fn walls(&self) -> Vec<Wall> {
+        let mut walls = match &self.room {
+            Some(room) => {
+                room.walls(self.max_depth_m(), |i| derive_seed(self.texture_seed, ROOM_STREAM + i as u64))
+            }
+            None => Vec::new(),
+        };
+        walls.extend(
+            self.walls
+                .iter()
+                .enumerate()
+                .map(|(i, w)| w.wall(derive_seed(self.texture_seed, WALL_STREAM + i as u64))),
+        );
+        walls
+    }
+
+    fn room_walls(&self) -> usize {
+        self.room.map_or(0, |r| if r.ceiling { 5 } else { 4 })
+    }
+
+    /// The setting that places wall `index` of [`WorldConfig::walls`], for error messages.
+    pub fn wall_field(&self, index: usize) -> String {
+        const ROOM: [&str; 5] = [
+            "room.beyond_last_gate_m",
+            "room.behind_start_m",
+            "room.half_width_m",
+            "room.half_width_m",
+            "room.height_m",
+        ];
+        match index.checked_sub(self.room_walls()) {
+            Some(i) => format!("walls[{i}]"),
+            None => ROOM[index].into(),
+        }
+    }
+
+    /// What wall `index` of [`WorldConfig::walls`] is, in words.
+    pub fn wall_name(&self, index: usize) -> String {
+        const ROOM: [&str; 5] =
+            ["north room wall", "south room wall", "east room wall", "west room wall", "ceiling"];
+        match index.checked_sub(self.room_walls()) {
+            Some(i) => format!("box walls[{i}]"),
+            None => ROOM[index].into(),
+        }
     }
 }
 
@@ -126,18 +174,7 @@ impl World {
             .enumerate()
             .map(|(i, (g, m))| Gate::at(i as u32, g, m, 0.0))
             .collect();
-        let mut walls = match &cfg.room {
-            Some(room) => {
-                room.walls(cfg.max_depth_m(), |i| derive_seed(cfg.texture_seed, ROOM_STREAM + i as u64))
-            }
-            None => Vec::new(),
-        };
-        walls.extend(
-            cfg.walls
-                .iter()
-                .enumerate()
-                .map(|(i, w)| w.wall(derive_seed(cfg.texture_seed, WALL_STREAM + i as u64))),
-        );
+        let walls = cfg.walls();
         Ok(World {
             gate_cfgs: cfg.gates.clone(),
             motions,
@@ -258,5 +295,21 @@ mod tests {
         c.room = Some(RoomConfig { half_width_m: 2.5, ..RoomConfig::default() });
         let err = World::new(&c).unwrap_err().to_string();
         assert!(err.contains("room.half_width_m"), "{err}");
+    }
+
+    #[test]
+    fn a_ring_reaching_into_a_wall_is_rejected() {
+        // The north wall 0.01 m beyond the deepest plane cuts the 0.05 m tube.
+        let mut c = cfg();
+        c.room = Some(RoomConfig { beyond_last_gate_m: 0.01, ..RoomConfig::default() });
+        let err = World::new(&c).unwrap_err().to_string();
+        assert!(err.contains("room.beyond_last_gate_m") && err.contains("north room wall"), "{err}");
+        c.room = Some(RoomConfig { beyond_last_gate_m: 0.06, ..RoomConfig::default() });
+        World::new(&c).unwrap();
+        // A pillar in the gate's path: clear of it where the gate is at t = 0, but not of its sweep.
+        let mut c = cfg();
+        c.walls[0] = WallConfig { min_ned: [6.9, 2.5, -2.0], max_ned: [7.1, 3.0, 0.0], texture_seed: None };
+        let err = World::new(&c).unwrap_err().to_string();
+        assert!(err.contains("walls[0]") && err.contains("gate 1"), "{err}");
     }
 }

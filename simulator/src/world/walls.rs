@@ -54,6 +54,9 @@ fn default_ceiling() -> bool {
 /// The room is sized from the course, so a randomised depth never puts a gate in a wall:
 /// its inner faces are at North = −`behind_start_m` and North = deepest gate +
 /// `beyond_last_gate_m`, East = ±`half_width_m`, and the ceiling at height `height_m`.
+/// Validation rejects a room whose walls reach a ring's sweep or the vehicle's start (so
+/// `beyond_last_gate_m` must exceed the tube radius and `behind_start_m` the vehicle's
+/// bounding radius).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RoomConfig {
