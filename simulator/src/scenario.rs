@@ -246,6 +246,7 @@ impl Scenario {
             return Err(invalid("vehicle.start_east_m", "puts the vehicle in a room wall"));
         }
         self.check_start_clear()?;
+        self.world_config().check_gate_spacing(2.0 * v.bounding_radius_m)?;
         for (name, value) in &self.autopilot {
             let ok_name = !name.is_empty()
                 && name.len() <= 16

@@ -95,6 +95,8 @@ fn errors_name_the_field() {
             "name = \"x\"\nseed = 1\n[[gates]]\ndepth_m = 4.0\n[room]\nbeyond_last_gate_m = 0.01\n",
             "room.beyond_last_gate_m",
         ),
+        // Two rings 0.3 m apart sweeping the same space: no room for the 0.4 m vehicle between.
+        ("name = \"x\"\nseed = 1\n[[gates]]\ndepth_m = 4.0\n[[gates]]\ndepth_m = 4.3\n", "gates[1].depth_m"),
     ];
     for (text, field) in cases {
         let err = Scenario::from_toml_str(text).expect_err(text).to_string();
@@ -157,6 +159,8 @@ fn randomized_variants_are_deterministic_in_range_and_valid() {
     for seed in 0..200 {
         let s = base.randomized(seed, &ranges).unwrap();
         assert!(s.gates.windows(2).all(|w| w[0].depth_m <= w[1].depth_m));
+        // The two rings sweep the same space: room for the 0.4 m vehicle between the tubes.
+        assert!(s.gates[1].depth_m - s.gates[0].depth_m >= 0.5, "seed {seed}: {:?}", s.gates);
         for g in &s.gates {
             assert!((2.0..=9.0).contains(&g.depth_m) && (0.8..=4.0).contains(&g.speed_m_s));
             assert!(g.phase_m.abs() <= g.half_range_m);
@@ -165,8 +169,13 @@ fn randomized_variants_are_deterministic_in_range_and_valid() {
     }
     let bad = RandomRanges { depth_m: [5.0, 3.0], ..ranges };
     assert!(base.randomized(1, &bad).unwrap_err().to_string().contains("ranges.depth_m"));
+    // A range of one value gives that value; phases and directions can be left alone.
+    let one = Scenario::load(shipped_dir().join("far.toml")).unwrap();
     let fixed = RandomRanges { depth_m: [6.0, 6.0], phase: false, direction: false, ..ranges };
-    let f = base.randomized(3, &fixed).unwrap();
-    assert!(f.gates.iter().all(|g| g.depth_m == 6.0));
-    assert_eq!(f.gates[1].direction, Direction::West);
+    let f = one.randomized(3, &fixed).unwrap();
+    assert_eq!(f.gates[0].depth_m, 6.0);
+    assert_eq!((f.gates[0].direction, f.gates[0].phase_m), (Direction::West, 1.0));
+    // Two rings sweeping the same space cannot share one depth.
+    let err = base.randomized(3, &fixed).unwrap_err().to_string();
+    assert!(err.contains("ranges.depth_m"), "{err}");
 }

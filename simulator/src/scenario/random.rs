@@ -28,7 +28,9 @@ fn default_true() -> bool {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RandomRanges {
-    /// Depth of each gate plane, m (default [2, 9]); several gates are sorted by depth.
+    /// Depth of each gate plane, m (default [2, 9]); several gates are sorted by depth. A
+    /// depth too close to an earlier gate's whose ring sweeps the same space (see
+    /// [`crate::world::WorldConfig::check_gate_spacing`]) is drawn again from the same stream.
     #[serde(default = "default_depth")]
     pub depth_m: [f64; 2],
     /// Lateral speed of each gate, m/s (default [0.8, 4.0]: EV-Planner to the paper).
@@ -81,13 +83,17 @@ impl RandomRanges {
     }
 }
 
+/// Depth draws per gate before a variant is given up.
+const MAX_DEPTH_DRAWS: u32 = 1000;
+
 fn draw(rng: &mut ChaCha8Rng, [lo, hi]: [f64; 2]) -> f64 {
     if lo == hi { lo } else { rng.random_range(lo..=hi) }
 }
 
 impl Scenario {
     /// A variant of this scenario with gate depths, speeds, phases, directions and the start
-    /// offsets drawn from `ranges` with `seed`. The variant carries `seed` and is named
+    /// offsets drawn from `ranges` with `seed` (gate by gate, in that order, a depth redrawn
+    /// while it is too close to an earlier gate's). The variant carries `seed` and is named
     /// `<name>-<seed>`; it is validated before it is returned.
     pub fn randomized(&self, seed: u64, ranges: &RandomRanges) -> Result<Scenario, ScenarioError> {
         ranges.validate()?;
@@ -97,7 +103,10 @@ impl Scenario {
         s.name = format!("{}-{seed}", self.name);
         s.vehicle.start_east_m = draw(&mut rng, ranges.start_east_m);
         s.vehicle.start_altitude_offset_m = draw(&mut rng, ranges.start_altitude_offset_m);
-        for gate in &mut s.gates {
+        let clearance_m = 2.0 * s.vehicle.bounding_radius_m;
+        for k in 0..s.gates.len() {
+            let (placed, rest) = s.gates.split_at_mut(k);
+            let gate = &mut rest[0];
             gate.depth_m = draw(&mut rng, ranges.depth_m);
             gate.speed_m_s = draw(&mut rng, ranges.gate_speed_m_s);
             if ranges.phase {
@@ -105,6 +114,21 @@ impl Scenario {
             }
             if ranges.direction {
                 gate.direction = if rng.random_bool(0.5) { Direction::East } else { Direction::West };
+            }
+            let mut draws = 1;
+            while placed.iter().any(|p| gate.too_close_to(p, clearance_m).is_some()) {
+                if draws == MAX_DEPTH_DRAWS || ranges.depth_m[0] == ranges.depth_m[1] {
+                    return Err(invalid(
+                        "ranges.depth_m",
+                        format!(
+                            "found no depth in [{}, {}] m for gate {k} far enough from the gates \
+                             before it after {draws} draws",
+                            ranges.depth_m[0], ranges.depth_m[1]
+                        ),
+                    ));
+                }
+                gate.depth_m = draw(&mut rng, ranges.depth_m);
+                draws += 1;
             }
         }
         s.gates.sort_by(|a, b| a.depth_m.total_cmp(&b.depth_m));

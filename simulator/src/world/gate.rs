@@ -179,6 +179,22 @@ impl GateConfig {
             max_ned: Vector3::new(self.depth_m + self.minor_radius_m, east_hi + outer, down + outer),
         }
     }
+
+    /// The smallest distance between this gate's plane and `other`'s when their rings sweep
+    /// across the same East–Down extent (`None` when they never do, whatever their depths):
+    /// both tube radii plus `clearance_m`, so that their swept volumes are disjoint and a
+    /// gap of `clearance_m` is left between the tubes.
+    pub fn min_depth_gap_m(&self, other: &GateConfig, clearance_m: f64) -> Option<f64> {
+        let (a, b) = (self.swept_box(), other.swept_box());
+        let overlap = (1..3).all(|k| a.min_ned[k] < b.max_ned[k] && b.min_ned[k] < a.max_ned[k]);
+        overlap.then_some(self.minor_radius_m + other.minor_radius_m + clearance_m)
+    }
+
+    /// The gap this gate's plane would need from `other`'s if it is closer than that (see
+    /// [`GateConfig::min_depth_gap_m`]).
+    pub fn too_close_to(&self, other: &GateConfig, clearance_m: f64) -> Option<f64> {
+        self.min_depth_gap_m(other, clearance_m).filter(|gap| (self.depth_m - other.depth_m).abs() < *gap)
+    }
 }
 
 /// A gate's lateral motion: an exact triangle wave between ±L.

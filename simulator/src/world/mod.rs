@@ -2,7 +2,7 @@
 //!
 //! A pure core: `World` holds the configured solids and places the gates at the time it is
 //! advanced to; it does no I/O and reads no clock. [`WorldConfig::validate`] keeps the solids
-//! apart (rings clear of walls). Closest approach within a step is worked
+//! apart (rings clear of walls and of each other). Closest approach within a step is worked
 //! out in [`sweep`]; contact, clearance and pass-through are judged in [`scoring`]; pixels
 //! are the cameras' business.
 
@@ -43,7 +43,8 @@ pub struct WorldConfig {
 }
 
 impl WorldConfig {
-    /// Checks ranges and that every gate's swept ring is clear of every wall.
+    /// Checks ranges, that every gate's swept ring is clear of every wall and that the rings
+    /// do not interpenetrate (see [`WorldConfig::check_gate_spacing`]).
     pub fn validate(&self) -> Result<(), WorldError> {
         if self.gates.len() > 64 {
             return Err(WorldError::Invalid {
@@ -79,6 +80,32 @@ impl WorldConfig {
                         self.wall_name(j)
                     ),
                 });
+            }
+        }
+        self.check_gate_spacing(0.0)
+    }
+
+    /// Gates whose rings sweep across the same East–Down extent must have their planes at
+    /// least both tube radii plus `clearance_m` apart (so that their swept volumes are
+    /// disjoint with `clearance_m` to spare); gates that never share that extent may stand
+    /// at any depths. [`WorldConfig::validate`] asks for 0; a scenario asks for the vehicle's
+    /// bounding diameter, so that it fits between two rings.
+    pub fn check_gate_spacing(&self, clearance_m: f64) -> Result<(), WorldError> {
+        for (j, b) in self.gates.iter().enumerate() {
+            for (i, a) in self.gates[..j].iter().enumerate() {
+                if let Some(gap) = b.too_close_to(a, clearance_m) {
+                    return Err(WorldError::Invalid {
+                        field: format!("gates[{j}].depth_m"),
+                        reason: format!(
+                            "gate {j} at {} m is {} m from gate {i} at {} m, whose ring sweeps across \
+                             the same East–Down extent; their planes must be at least {gap} m apart \
+                             (both tube radii + {clearance_m} m)",
+                            b.depth_m,
+                            (b.depth_m - a.depth_m).abs(),
+                            a.depth_m
+                        ),
+                    });
+                }
             }
         }
         Ok(())
@@ -311,5 +338,24 @@ mod tests {
         c.walls[0] = WallConfig { min_ned: [6.9, 2.5, -2.0], max_ned: [7.1, 3.0, 0.0], texture_seed: None };
         let err = World::new(&c).unwrap_err().to_string();
         assert!(err.contains("walls[0]") && err.contains("gate 1"), "{err}");
+    }
+
+    #[test]
+    fn rings_sweeping_the_same_space_need_a_depth_gap() {
+        let at = |depth_m, phase_m| GateConfig { speed_m_s: 0.0, phase_m, ..GateConfig::at_depth(depth_m) };
+        let world = |gates| WorldConfig { gates, ..WorldConfig::default() };
+        // The same plane, or 0.09 m apart: the 0.05 m tubes interpenetrate.
+        for second in [4.0, 4.09] {
+            let err = world(vec![at(4.0, 0.0), at(second, 0.5)]).validate().unwrap_err().to_string();
+            assert!(err.contains("gates[1].depth_m"), "{err}");
+        }
+        world(vec![at(4.0, 0.0), at(4.2, 0.5)]).validate().unwrap();
+        // Side by side, 1.81 m apart across East (1.8 m outer diameter): any depths.
+        world(vec![at(4.0, -0.905), at(4.0, 0.905)]).validate().unwrap();
+        // A scenario asks for room for the vehicle in between as well.
+        let w = world(vec![at(4.0, 0.0), at(4.4, 0.0)]);
+        let err = w.check_gate_spacing(0.4).unwrap_err().to_string();
+        assert!(err.contains("gates[1].depth_m") && err.contains("0.5 m apart"), "{err}");
+        world(vec![at(4.0, 0.0), at(4.5, 0.0)]).check_gate_spacing(0.4).unwrap();
     }
 }
