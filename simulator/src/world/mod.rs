@@ -1,12 +1,15 @@
 //! The world the vehicle flies in: moving ring gates, the floor (`down = 0`) and walls.
 //!
 //! A pure core: `World` holds the configured solids and places the gates at the time it is
-//! advanced to; it does no I/O and reads no clock. Contact, clearance and pass-through are
-//! judged in [`scoring`]; pixels are the cameras' business.
+//! advanced to; it does no I/O and reads no clock. [`WorldConfig::validate`] keeps the solids
+//! apart (rings clear of walls and of each other). Closest approach within a step is worked
+//! out in [`sweep`]; contact, clearance and pass-through are judged in [`scoring`]; pixels
+//! are the cameras' business.
 
 pub mod gate;
 pub mod geometry;
 pub mod scoring;
+pub mod sweep;
 pub mod walls;
 
 use serde::{Deserialize, Serialize};
@@ -40,6 +43,8 @@ pub struct WorldConfig {
 }
 
 impl WorldConfig {
+    /// Checks ranges, that every gate's swept ring is clear of every wall and that the rings
+    /// do not interpenetrate (see [`WorldConfig::check_gate_spacing`]).
     pub fn validate(&self) -> Result<(), WorldError> {
         if self.gates.len() > 64 {
             return Err(WorldError::Invalid {
@@ -52,31 +57,56 @@ impl WorldConfig {
         }
         if let Some(room) = &self.room {
             room.validate()?;
-            for (i, g) in self.gates.iter().enumerate() {
-                let reach = g.half_range_m + g.major_radius_m + g.minor_radius_m;
-                if reach >= room.half_width_m {
+        }
+        for (i, w) in self.walls.iter().enumerate() {
+            w.validate(i)?;
+        }
+        let walls = self.walls();
+        for (i, g) in self.gates.iter().enumerate() {
+            let swept = g.swept_box();
+            if let Some(j) = walls.iter().position(|w| swept.overlaps(&w.aabb)) {
+                let (lo, hi) = (swept.min_ned, swept.max_ned);
+                return Err(WorldError::Invalid {
+                    field: self.wall_field(j),
+                    reason: format!(
+                        "gate {i}'s ring sweeps North {}..{} m, East {}..{} m, height {}..{} m, \
+                         which reaches into the {}",
+                        lo.x,
+                        hi.x,
+                        lo.y,
+                        hi.y,
+                        -hi.z,
+                        -lo.z,
+                        self.wall_name(j)
+                    ),
+                });
+            }
+        }
+        self.check_gate_spacing(0.0)
+    }
+
+    /// Gates whose rings sweep across the same East–Down extent must have their planes at
+    /// least both tube radii plus `clearance_m` apart (so that their swept volumes are
+    /// disjoint with `clearance_m` to spare); gates that never share that extent may stand
+    /// at any depths. [`WorldConfig::validate`] asks for 0; a scenario asks for the vehicle's
+    /// bounding diameter, so that it fits between two rings.
+    pub fn check_gate_spacing(&self, clearance_m: f64) -> Result<(), WorldError> {
+        for (j, b) in self.gates.iter().enumerate() {
+            for (i, a) in self.gates[..j].iter().enumerate() {
+                if let Some(gap) = b.too_close_to(a, clearance_m) {
                     return Err(WorldError::Invalid {
-                        field: "room.half_width_m".into(),
+                        field: format!("gates[{j}].depth_m"),
                         reason: format!(
-                            "gate {i} sweeps out to ±{reach} m East, which does not fit in ±{} m",
-                            room.half_width_m
-                        ),
-                    });
-                }
-                let top = g.center_height_m + g.major_radius_m + g.minor_radius_m;
-                if room.ceiling && top >= room.height_m {
-                    return Err(WorldError::Invalid {
-                        field: "room.height_m".into(),
-                        reason: format!(
-                            "gate {i} reaches {top} m up, above the ceiling at {} m",
-                            room.height_m
+                            "gate {j} at {} m is {} m from gate {i} at {} m, whose ring sweeps across \
+                             the same East–Down extent; their planes must be at least {gap} m apart \
+                             (both tube radii + {clearance_m} m)",
+                            b.depth_m,
+                            (b.depth_m - a.depth_m).abs(),
+                            a.depth_m
                         ),
                     });
                 }
             }
-        }
-        for (i, w) in self.walls.iter().enumerate() {
-            w.validate(i)?;
         }
         Ok(())
     }
@@ -84,6 +114,53 @@ impl WorldConfig {
     /// North of the deepest gate plane (0 without gates).
     pub fn max_depth_m(&self) -> f64 {
         self.gates.iter().map(|g| g.depth_m).fold(0.0, f64::max)
+    }
+
+    /// Every wall of the world: the room's (north, south, east, west, ceiling), then the
+    /// explicit boxes, with their texture seeds.
+    pub fn walls(&self) -> Vec<Wall> {
+        let mut walls = match &self.room {
+            Some(room) => {
+                room.walls(self.max_depth_m(), |i| derive_seed(self.texture_seed, ROOM_STREAM + i as u64))
+            }
+            None => Vec::new(),
+        };
+        walls.extend(
+            self.walls
+                .iter()
+                .enumerate()
+                .map(|(i, w)| w.wall(derive_seed(self.texture_seed, WALL_STREAM + i as u64))),
+        );
+        walls
+    }
+
+    fn room_walls(&self) -> usize {
+        self.room.map_or(0, |r| if r.ceiling { 5 } else { 4 })
+    }
+
+    /// The setting that places wall `index` of [`WorldConfig::walls`], for error messages.
+    pub fn wall_field(&self, index: usize) -> String {
+        const ROOM: [&str; 5] = [
+            "room.beyond_last_gate_m",
+            "room.behind_start_m",
+            "room.half_width_m",
+            "room.half_width_m",
+            "room.height_m",
+        ];
+        match index.checked_sub(self.room_walls()) {
+            Some(i) => format!("walls[{i}]"),
+            None => ROOM[index].into(),
+        }
+    }
+
+    /// What wall `index` of [`WorldConfig::walls`] is, in words.
+    pub fn wall_name(&self, index: usize) -> String {
+        const ROOM: [&str; 5] =
+            ["north room wall", "south room wall", "east room wall", "west room wall", "ceiling"];
+        match index.checked_sub(self.room_walls()) {
+            Some(i) => format!("box walls[{i}]"),
+            None => ROOM[index].into(),
+        }
     }
 }
 
@@ -124,18 +201,7 @@ impl World {
             .enumerate()
             .map(|(i, (g, m))| Gate::at(i as u32, g, m, 0.0))
             .collect();
-        let mut walls = match &cfg.room {
-            Some(room) => {
-                room.walls(cfg.max_depth_m(), |i| derive_seed(cfg.texture_seed, ROOM_STREAM + i as u64))
-            }
-            None => Vec::new(),
-        };
-        walls.extend(
-            cfg.walls
-                .iter()
-                .enumerate()
-                .map(|(i, w)| w.wall(derive_seed(cfg.texture_seed, WALL_STREAM + i as u64))),
-        );
+        let walls = cfg.walls();
         Ok(World {
             gate_cfgs: cfg.gates.clone(),
             motions,
@@ -157,6 +223,12 @@ impl World {
     /// Where gate `index` is (or was, or will be) at `t_s`, without moving the world.
     pub fn gate_at(&self, index: usize, t_s: f64) -> Option<Gate> {
         Some(Gate::at(index as u32, self.gate_cfgs.get(index)?, &self.motions[index], t_s))
+    }
+
+    /// The instants strictly between `t0_s` and `t1_s` at which gate `index` turns round at
+    /// a bound, in order; between them it moves in a straight line.
+    pub fn gate_turns_s(&self, index: usize, t0_s: f64, t1_s: f64) -> impl Iterator<Item = f64> + '_ {
+        self.motions.get(index).into_iter().flat_map(move |m| m.turns_between(t0_s, t1_s))
     }
 
     /// The time the world was last advanced to, s.
@@ -250,5 +322,40 @@ mod tests {
         c.room = Some(RoomConfig { half_width_m: 2.5, ..RoomConfig::default() });
         let err = World::new(&c).unwrap_err().to_string();
         assert!(err.contains("room.half_width_m"), "{err}");
+    }
+
+    #[test]
+    fn a_ring_reaching_into_a_wall_is_rejected() {
+        // The north wall 0.01 m beyond the deepest plane cuts the 0.05 m tube.
+        let mut c = cfg();
+        c.room = Some(RoomConfig { beyond_last_gate_m: 0.01, ..RoomConfig::default() });
+        let err = World::new(&c).unwrap_err().to_string();
+        assert!(err.contains("room.beyond_last_gate_m") && err.contains("north room wall"), "{err}");
+        c.room = Some(RoomConfig { beyond_last_gate_m: 0.06, ..RoomConfig::default() });
+        World::new(&c).unwrap();
+        // A pillar in the gate's path: clear of it where the gate is at t = 0, but not of its sweep.
+        let mut c = cfg();
+        c.walls[0] = WallConfig { min_ned: [6.9, 2.5, -2.0], max_ned: [7.1, 3.0, 0.0], texture_seed: None };
+        let err = World::new(&c).unwrap_err().to_string();
+        assert!(err.contains("walls[0]") && err.contains("gate 1"), "{err}");
+    }
+
+    #[test]
+    fn rings_sweeping_the_same_space_need_a_depth_gap() {
+        let at = |depth_m, phase_m| GateConfig { speed_m_s: 0.0, phase_m, ..GateConfig::at_depth(depth_m) };
+        let world = |gates| WorldConfig { gates, ..WorldConfig::default() };
+        // The same plane, or 0.09 m apart: the 0.05 m tubes interpenetrate.
+        for second in [4.0, 4.09] {
+            let err = world(vec![at(4.0, 0.0), at(second, 0.5)]).validate().unwrap_err().to_string();
+            assert!(err.contains("gates[1].depth_m"), "{err}");
+        }
+        world(vec![at(4.0, 0.0), at(4.2, 0.5)]).validate().unwrap();
+        // Side by side, 1.81 m apart across East (1.8 m outer diameter): any depths.
+        world(vec![at(4.0, -0.905), at(4.0, 0.905)]).validate().unwrap();
+        // A scenario asks for room for the vehicle in between as well.
+        let w = world(vec![at(4.0, 0.0), at(4.4, 0.0)]);
+        let err = w.check_gate_spacing(0.4).unwrap_err().to_string();
+        assert!(err.contains("gates[1].depth_m") && err.contains("0.5 m apart"), "{err}");
+        world(vec![at(4.0, 0.0), at(4.5, 0.0)]).check_gate_spacing(0.4).unwrap();
     }
 }
