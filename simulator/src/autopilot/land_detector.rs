@@ -1,5 +1,7 @@
 //! Multicopter land detector in the manner of PX4's: ground contact → maybe landed →
-//! landed, each stage held for a third of `LNDMC_TRIG_TIME`.
+//! landed, each stage held for a third of `LNDMC_TRIG_TIME`. Ground contact needs low
+//! thrust, no vertical or horizontal movement and (until maybe-landed) a commanded descent
+//! of at least 90 % of `MPC_LAND_SPEED`; a descent setpoint alone never counts.
 //!
 //! It only uses what a real flight controller knows: the (here exact) velocity and body
 //! rates, the collective thrust it commanded and whether it is trying to descend. It never
@@ -109,16 +111,22 @@ impl LandDetector {
         }
         let stage_s = params.f(Param::LNDMC_TRIG_TIME) / 3.0;
         let land_speed = params.f(Param::MPC_LAND_SPEED).max(0.1);
-        let max_climb_rate = (0.9 * land_speed * 0.5).min(params.f(Param::LNDMC_Z_VEL_MAX));
+        // A descent is "commanded" from 90 % of the landing speed on; "no vertical movement"
+        // is below half of that (at most LNDMC_Z_VEL_MAX).
+        let descend_threshold = 0.9 * land_speed;
+        let max_climb_rate = (0.5 * descend_threshold).min(params.f(Param::LNDMC_Z_VEL_MAX));
         let vertical_movement = state.vel_ned.z.abs() > max_climb_rate;
         let horizontal_movement = state.vel_ned.xy().norm() > params.f(Param::LNDMC_XY_VEL_MAX);
         let rotating = state.omega_frd.norm() > params.f(Param::LNDMC_ROT_MAX).to_radians();
         let low_thrust =
             fb.thrust_frac <= fb.min_thrust_frac + (fb.hover_thrust_frac - fb.min_thrust_frac) * 0.3;
-        let in_descend = fb.vel_sp_down_m_s > 0.9 * land_speed * 0.5;
-        let hit_ground = in_descend && !vertical_movement;
+        let in_descend = fb.vel_sp_down_m_s >= descend_threshold;
 
-        let contact = !vertical_movement && !horizontal_movement && (low_thrust || hit_ground);
+        // Low thrust is always needed: a descent setpoint alone is no proof of contact (the
+        // vehicle may simply be following it). Until maybe-landed the descent must also be
+        // commanded, so that a light vehicle braking hard in the air is not taken as landed.
+        let intends_ground = in_descend || self.maybe_landed.on || self.landed.on;
+        let contact = low_thrust && intends_ground && !vertical_movement && !horizontal_movement;
         let contact = self.ground_contact.update(contact, dt_s, stage_s);
         let at_min_thrust = fb.thrust_frac <= fb.min_thrust_frac + 0.01;
         let maybe = contact && at_min_thrust && !rotating;
@@ -186,6 +194,29 @@ mod tests {
         }
         assert!(d.landed());
         assert!((0.9..1.1).contains(&t), "landed after {t} s");
+    }
+
+    #[test]
+    fn a_descent_setpoint_without_low_thrust_is_no_contact() {
+        let p = ParamTable::px4_defaults();
+        let mut d = LandDetector::default();
+        let mut s = VehicleState::at_rest(Vector3::new(0.0, 0.0, -3.0));
+        s.on_ground = false;
+        d.update(0.001, true, &s, &fb(0.3, -1.0), &p);
+        assert!(!d.ground_contact());
+        // Slowly sinking (below the vertical-movement threshold) at hover thrust while a
+        // descent is commanded: still flying.
+        s.vel_ned.z = 0.2;
+        for _ in 0..3000 {
+            d.update(0.001, true, &s, &fb(0.2, 0.7), &p);
+            assert!(!d.ground_contact());
+        }
+        // Low thrust without a commanded descent (hard braking in the air): no contact.
+        s.vel_ned.z = 0.0;
+        for _ in 0..3000 {
+            d.update(0.001, true, &s, &fb(0.12, 0.0), &p);
+            assert!(!d.ground_contact());
+        }
     }
 
     #[test]

@@ -4,6 +4,7 @@
 mod commands;
 mod failsafes;
 mod flight;
+mod landing;
 mod steps;
 
 use nalgebra::Vector3;
