@@ -211,7 +211,13 @@ impl ParamTable {
         if !v.is_finite() {
             return Err(ParamError::NotFinite { name: def.name, value: v });
         }
-        if v < def.min || v > def.max {
+        // A REAL32 value is checked against its bounds as REAL32 (what PARAM_SET carries):
+        // a range end written in decimal must itself be accepted.
+        let out_of_range = match value {
+            ParamValue::F32(x) => x < def.min as f32 || x > def.max as f32,
+            ParamValue::I32(_) => v < def.min || v > def.max,
+        };
+        if out_of_range {
             return Err(ParamError::OutOfRange { name: def.name, value: v, min: def.min, max: def.max });
         }
         self.values[i] = value;
@@ -286,8 +292,27 @@ mod tests {
         assert!(matches!(err, ParamError::OutOfRange { .. }));
         assert!(err.to_string().contains("COM_OBL_RC_ACT"));
         assert!(matches!(t.set("NOPE", ParamValue::I32(1)), Err(ParamError::Unknown(_))));
+        // Just outside the range, as REAL32.
+        assert!(matches!(t.set("BAT_LOW_THR", ParamValue::F32(0.1199)), Err(ParamError::OutOfRange { .. })));
+        assert!(matches!(
+            t.set("BAT_EMERGEN_THR", ParamValue::F32(0.1001)),
+            Err(ParamError::OutOfRange { .. })
+        ));
         // Refused values leave the old value in place.
         assert_eq!(t.get("COM_OBL_RC_ACT"), Some(ParamValue::I32(0)));
         assert_eq!(t.get("MIS_TAKEOFF_ALT"), Some(ParamValue::F32(5.0)));
+    }
+
+    #[test]
+    fn range_ends_are_accepted_as_sent() {
+        for d in DEFS {
+            let mut t = ParamTable::px4_defaults();
+            let (lo, hi) = match d.default {
+                ParamValue::F32(_) => (ParamValue::F32(d.min as f32), ParamValue::F32(d.max as f32)),
+                ParamValue::I32(_) => (ParamValue::I32(d.min as i32), ParamValue::I32(d.max as i32)),
+            };
+            assert_eq!(t.set(d.name, lo), Ok(lo), "{} min", d.name);
+            assert_eq!(t.set(d.name, hi), Ok(hi), "{} max", d.name);
+        }
     }
 }
