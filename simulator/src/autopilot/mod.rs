@@ -58,6 +58,9 @@ pub struct Autopilot {
     mode: Px4Mode,
     task: Task,
     failsafe: Option<FailsafeAction>,
+    /// Highest battery warning acted on in this flight. Each level triggers its action once:
+    /// after a user mode change only a worse level triggers again (PX4's user takeover).
+    battery_handled: BatteryWarning,
     prearm: Result<(), PrearmFailure>,
     home_ned: Vector3<f64>,
     feedback: ControlFeedback,
@@ -92,6 +95,7 @@ impl Autopilot {
             mode: Px4Mode::AutoLoiter,
             task: Task::Hold { point: Vector3::zeros(), yaw: 0.0 },
             failsafe: None,
+            battery_handled: BatteryWarning::None,
             prearm: Ok(()),
             home_ned: Vector3::zeros(),
             feedback,
@@ -224,7 +228,8 @@ impl Autopilot {
         }
     }
 
-    /// A user mode change: checked, clears any failsafe.
+    /// A user mode change: checked, clears any failsafe (the user takes over; a battery
+    /// failsafe comes back only if the battery gets worse, offboard loss only in OFFBOARD).
     fn select_mode(&mut self, t_s: f64, state: &VehicleState, mode: Px4Mode) -> CommandOutcome {
         if let Err(refusal) = commander::mode_selectable(mode, self.offboard.established(t_s)) {
             return refusal;
@@ -251,6 +256,7 @@ impl Autopilot {
     fn arm(&mut self, t_s: f64, state: &VehicleState) {
         self.arming.arm(t_s);
         self.failsafe = None;
+        self.battery_handled = BatteryWarning::None;
         if self.land.landed() {
             self.home_ned = state.pos_ned;
             self.home_set = true;
@@ -352,7 +358,14 @@ impl Autopilot {
         let offboard_loss = (self.mode == Px4Mode::Offboard
             && self.offboard.lost(t_s, self.params.f(Param::COM_OF_LOSS_T)))
         .then(|| FailsafeAction::from_com_obl_rc_act(self.params.i(Param::COM_OBL_RC_ACT)));
-        let battery = self.battery_warning().action(self.params.i(Param::COM_LOW_BAT_ACT));
+        // A battery level acted on before (and perhaps taken over by the user) only warns.
+        let warning = self.battery_warning();
+        let battery = match warning.action(self.params.i(Param::COM_LOW_BAT_ACT)) {
+            Some(action) if warning > self.battery_handled => Some(action),
+            Some(_) => Some(FailsafeAction::Warn),
+            None => None,
+        };
+        self.battery_handled = self.battery_handled.max(warning);
         let Some(action) = failsafe::most_severe([offboard_loss, battery]) else {
             return;
         };

@@ -135,3 +135,56 @@ fn both_at_once_the_more_severe_applies() {
     assert_eq!(f.status().mode, Px4Mode::AutoRtl);
     assert_eq!(f.status().mav_state(), 5);
 }
+
+#[test]
+fn the_user_can_take_over_a_battery_failsafe_until_the_battery_gets_worse() {
+    let mut p = ParamTable::px4_defaults();
+    p.set("COM_LOW_BAT_ACT", ParamValue::I32(3)).unwrap();
+    p.set("RTL_RETURN_ALT", ParamValue::F32(4.0)).unwrap();
+    let mut f = Flight::with_params(p);
+    f.airborne();
+    f.ap.set_battery_remaining(0.06);
+    f.run(0.1);
+    assert_eq!(f.status().mode, Px4Mode::AutoRtl, "critical battery: Return");
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Rtl));
+    // The user takes over: the mode sticks while the battery stays critical.
+    assert_eq!(f.cmd(AutopilotCommand::SetMode(Px4Mode::AutoLoiter)), CommandOutcome::Accepted);
+    let t0 = f.t();
+    while f.t() - t0 < 3.0 {
+        f.step();
+        assert_eq!(f.status().mode, Px4Mode::AutoLoiter, "taken back at {:.3} s", f.t() - t0);
+    }
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Warn), "still reported");
+    // Emergency level: the failsafe comes back, with its own action.
+    f.ap.set_battery_remaining(0.01);
+    f.run(0.1);
+    assert_eq!(f.status().mode, Px4Mode::AutoLand, "emergency battery: Land");
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Land));
+    // Taken over again, it stays taken over (no worse level left).
+    assert_eq!(f.cmd(AutopilotCommand::SetMode(Px4Mode::AutoLoiter)), CommandOutcome::Accepted);
+    f.run(2.0);
+    assert_eq!(f.status().mode, Px4Mode::AutoLoiter);
+    // A new flight starts afresh: arming again in the air re-arms the battery failsafe.
+    assert_eq!(f.cmd(AutopilotCommand::Disarm { force: true }), CommandOutcome::Accepted);
+    assert_eq!(f.cmd(AutopilotCommand::Arm { force: true }), CommandOutcome::Accepted);
+    f.run(0.1);
+    assert_eq!(f.status().mode, Px4Mode::AutoLand);
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Land));
+}
+
+#[test]
+fn a_mode_switch_after_offboard_loss_is_kept() {
+    let mut p = ParamTable::px4_defaults();
+    p.set("COM_OBL_RC_ACT", ParamValue::I32(4)).unwrap();
+    let mut f = Flight::with_params(p);
+    lose_offboard(&mut f);
+    f.run(1.5);
+    assert_eq!(f.status().mode, Px4Mode::AutoLand);
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Land));
+    assert_eq!(f.cmd(AutopilotCommand::SetMode(Px4Mode::AutoLoiter)), CommandOutcome::Accepted);
+    let z = f.alt();
+    f.run(3.0);
+    assert_eq!(f.status().mode, Px4Mode::AutoLoiter);
+    assert_eq!(f.status().failsafe, None);
+    assert!((f.alt() - z).abs() < 0.3, "holds: {} -> {}", z, f.alt());
+}
