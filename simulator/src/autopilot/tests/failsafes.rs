@@ -123,17 +123,34 @@ fn the_most_severe_failsafe_wins() {
 
 #[test]
 fn both_at_once_the_more_severe_applies() {
-    let mut p = ParamTable::px4_defaults();
-    p.set("COM_LOW_BAT_ACT", ParamValue::I32(3)).unwrap();
-    p.set("RTL_RETURN_ALT", ParamValue::F32(4.0)).unwrap();
-    let mut f = Flight::with_params(p);
-    lose_offboard(&mut f);
-    // Offboard loss (Hold) and a critical battery (Return) in the same step.
-    f.ap.set_battery_remaining(0.06);
-    f.run(1.5);
-    assert_eq!(f.status().failsafe, Some(FailsafeAction::Rtl));
-    assert_eq!(f.status().mode, Px4Mode::AutoRtl);
-    assert_eq!(f.status().mav_state(), 5);
+    // Offboard loss and a critical battery (Return) become active in the same step; the
+    // loss is milder (Hold) in one case and more severe (Land) in the other.
+    for (obl_act, want, want_mode) in
+        [(0, FailsafeAction::Rtl, Px4Mode::AutoRtl), (4, FailsafeAction::Land, Px4Mode::AutoLand)]
+    {
+        let mut p = ParamTable::px4_defaults();
+        p.set("COM_LOW_BAT_ACT", ParamValue::I32(3)).unwrap();
+        p.set("COM_OBL_RC_ACT", ParamValue::I32(obl_act)).unwrap();
+        p.set("RTL_RETURN_ALT", ParamValue::F32(4.0)).unwrap();
+        let mut f = Flight::with_params(p);
+        lose_offboard(&mut f);
+        let loss_t = f.ap.params().f(Param::COM_OF_LOSS_T);
+        while !f.ap.offboard.lost(f.t(), loss_t) {
+            f.step();
+        }
+        // The next update is the first to see the loss; the battery turns critical with it.
+        assert_eq!(f.status().mode, Px4Mode::Offboard);
+        assert_eq!(f.status().failsafe, None);
+        f.ap.set_battery_remaining(0.06);
+        f.step();
+        assert_eq!(f.status().failsafe, Some(want), "COM_OBL_RC_ACT {obl_act}");
+        assert_eq!(f.status().mode, want_mode, "COM_OBL_RC_ACT {obl_act}");
+        assert_eq!(f.status().mav_state(), 5);
+        // And it stays so (the milder one does not take over afterwards).
+        f.run(1.0);
+        assert_eq!(f.status().failsafe, Some(want), "COM_OBL_RC_ACT {obl_act}");
+        assert_eq!(f.status().mode, want_mode, "COM_OBL_RC_ACT {obl_act}");
+    }
 }
 
 #[test]
