@@ -44,7 +44,7 @@ impl TrajectorySetpoint {
 /// How the current flight mode wants the limits applied.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControlFlags {
-    /// Auto mode: cruise speed and the gentler `MPC_ACC_HOR` apply.
+    /// Auto mode: the cruise speed and auto descent rate apply.
     pub auto_mode: bool,
     /// The land detector sees ground contact.
     pub ground_contact: bool,
@@ -138,18 +138,13 @@ impl Controller {
         flags: ControlFlags,
     ) -> ControlOutput {
         let max_col = self.mixer.max_collective_n();
-        let (vel_xy_max, acc_xy_max, vel_dn_max) = if flags.auto_mode {
+        let (vel_xy_max, vel_dn_max) = if flags.auto_mode {
             (
                 params.f(Param::MPC_XY_CRUISE).min(params.f(Param::MPC_XY_VEL_MAX)),
-                params.f(Param::MPC_ACC_HOR),
                 params.f(Param::MPC_Z_V_AUTO_DN).min(params.f(Param::MPC_Z_VEL_MAX_DN)),
             )
         } else {
-            (
-                params.f(Param::MPC_XY_VEL_MAX),
-                params.f(Param::MPC_ACC_HOR_MAX),
-                params.f(Param::MPC_Z_VEL_MAX_DN),
-            )
+            (params.f(Param::MPC_XY_VEL_MAX), params.f(Param::MPC_Z_VEL_MAX_DN))
         };
         let thr_min = params.f(Param::MPC_THR_MIN) * max_col;
         let thr_max = params.f(Param::MPC_THR_MAX) * max_col;
@@ -157,7 +152,6 @@ impl Controller {
             vel_xy_max_m_s: vel_xy_max,
             vel_up_max_m_s: params.f(Param::MPC_Z_VEL_MAX_UP).min(flags.vel_up_limit_m_s),
             vel_down_max_m_s: vel_dn_max,
-            acc_xy_max_m_s2: acc_xy_max,
             tilt_max_rad: params.f(Param::MPC_TILTMAX_AIR).to_radians(),
             thrust_min_n: thr_min,
             thrust_max_n: if flags.min_thrust { thr_min } else { thr_max.max(thr_min) },

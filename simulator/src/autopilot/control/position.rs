@@ -1,6 +1,10 @@
 //! Position and velocity control, as PX4's multicopter `PositionControl`: position P →
 //! velocity PID with acceleration feed-forward → acceleration setpoint → thrust vector,
-//! with velocity, acceleration, tilt and thrust limits and anti-windup.
+//! with velocity, tilt and thrust limits and anti-windup.
+//!
+//! As in PX4, the horizontal acceleration is limited only by the tilt (and thrust) limit:
+//! acceleration limits such as `MPC_ACC_HOR` belong to whoever plans the setpoint (the
+//! flight modes' trajectory), and an offboard setpoint is flown as hard as the tilt allows.
 //!
 //! Inputs and outputs are SI and NED; the output is the thrust *force* vector the rotors
 //! should produce (N, NED), which the attitude controller turns into an attitude.
@@ -30,7 +34,6 @@ pub struct PositionLimits {
     pub vel_xy_max_m_s: f64,
     pub vel_up_max_m_s: f64,
     pub vel_down_max_m_s: f64,
-    pub acc_xy_max_m_s2: f64,
     pub tilt_max_rad: f64,
     pub thrust_min_n: f64,
     pub thrust_max_n: f64,
@@ -121,14 +124,6 @@ impl PositionControl {
             vel_err.x = 0.0;
             vel_err.y = 0.0;
         }
-        // Horizontal acceleration limit.
-        let acc_xy = Vector2::new(acc_sp.x, acc_sp.y);
-        if acc_xy.norm() > lim.acc_xy_max_m_s2 {
-            let s = lim.acc_xy_max_m_s2 / acc_xy.norm();
-            acc_sp.x *= s;
-            acc_sp.y *= s;
-        }
-
         // Thrust direction from the horizontal demand and gravity (decoupled from the
         // vertical demand, as PX4), tilt-limited; magnitude from the vertical demand.
         let mut body_z = Vector3::new(-acc_sp.x, -acc_sp.y, GRAVITY_M_S2).normalize();
@@ -153,7 +148,7 @@ impl PositionControl {
         }
 
         // Anti-windup, horizontal (PX4's tracking form): remove from the error what the
-        // saturated thrust cannot deliver.
+        // tilt- and thrust-limited thrust cannot deliver.
         let arw_gain = 2.0 / gains.vel_xy_p.max(1e-6);
         let acc_produced = Vector2::new(thrust.x, thrust.y) / mass_kg;
         let acc_wanted = Vector2::new(acc_sp.x, acc_sp.y);
@@ -179,9 +174,11 @@ impl PositionControl {
         }
         // Keep the vertical integrator within what gravity compensation could ever need.
         self.vel_int_ned.z = self.vel_int_ned.z.clamp(-GRAVITY_M_S2, GRAVITY_M_S2);
+        // Horizontally, within what the tilt limit can deliver in level flight.
+        let xy_int_max = GRAVITY_M_S2 * lim.tilt_max_rad.min(89f64.to_radians()).tan();
         let xy_int = Vector2::new(self.vel_int_ned.x, self.vel_int_ned.y);
-        if xy_int.norm() > lim.acc_xy_max_m_s2 {
-            let s = lim.acc_xy_max_m_s2 / xy_int.norm();
+        if xy_int.norm() > xy_int_max {
+            let s = xy_int_max / xy_int.norm();
             self.vel_int_ned.x *= s;
             self.vel_int_ned.y *= s;
         }

@@ -1,5 +1,5 @@
 //! Step responses of the cascade at 1 kHz: position, yaw and a hard velocity step that
-//! runs into the tilt and acceleration limits.
+//! runs into the tilt and speed limits.
 
 use nalgebra::Vector3;
 
@@ -65,7 +65,6 @@ fn yaw_step_settles() {
 #[test]
 fn hard_velocity_step_respects_tilt_and_speed_limits() {
     let mut p = ParamTable::px4_defaults();
-    p.set("MPC_ACC_HOR_MAX", ParamValue::F32(15.0)).unwrap();
     p.set("MPC_TILTMAX_AIR", ParamValue::F32(35.0)).unwrap();
     p.set("MPC_XY_VEL_MAX", ParamValue::F32(8.0)).unwrap();
     let mut f = Flight::with_params(p);
@@ -85,6 +84,7 @@ fn hard_velocity_step_respects_tilt_and_speed_limits() {
         "velocity step to 15 m/s (limit 8, tilt 35 deg): max tilt {max_tilt:.1} deg, max speed {max_v:.2} m/s, altitude change {max_dz:.3} m"
     );
     assert!(max_tilt < 37.0, "tilt {max_tilt}");
+    assert!(max_tilt > 33.0, "the tilt limit, not an acceleration limit, bounds the step: {max_tilt}");
     assert!(max_v < 8.2 && max_v > 7.5, "speed {max_v}");
     assert!(max_dz < 0.5, "altitude {max_dz}");
     // Stop hard. The velocity integrator holds the drag compensation of 8 m/s (about
@@ -104,4 +104,34 @@ fn hard_velocity_step_respects_tilt_and_speed_limits() {
     assert!(v5 < 0.4, "{v5}");
     assert!(v20 < 0.05, "{v20}");
     assert!(tilt_deg(f.state()) < 1.0);
+}
+
+#[test]
+fn offboard_velocity_reaches_12_m_s_with_default_limits() {
+    let mut f = Flight::new();
+    f.airborne();
+    let z0 = f.state().pos_ned.z;
+    f.offboard(vel_sp([12.0, 0.0, 0.0]));
+    let (mut max_tilt, mut max_dz, mut max_vz): (f64, f64, f64) = (0.0, 0.0, 0.0);
+    let t0 = f.t();
+    let mut t11 = None;
+    while f.t() - t0 < 15.0 {
+        f.step();
+        max_tilt = max_tilt.max(tilt_deg(f.state()));
+        max_dz = max_dz.max((f.state().pos_ned.z - z0).abs());
+        max_vz = max_vz.max(f.state().vel_ned.z.abs());
+        if t11.is_none() && f.state().vel_ned.x > 11.0 {
+            t11 = Some(f.t() - t0);
+        }
+    }
+    let v = f.state().vel_ned.x;
+    let int = f.ap.controller.position_integrator().xy().norm();
+    eprintln!(
+        "offboard 12 m/s, default limits: {v:.2} m/s after 15 s (11 m/s after {:.2} s), max tilt {max_tilt:.1} deg, integrator {int:.2} m/s^2, vertical speed up to {max_vz:.2} m/s, altitude change {max_dz:.2} m",
+        t11.unwrap_or(f64::NAN)
+    );
+    assert!(v > 11.5, "speed {v}");
+    assert!(max_tilt < 46.0, "tilt {max_tilt}");
+    // A velocity-only setpoint holds the vertical speed, not the altitude.
+    assert!(max_vz < 0.5, "vertical speed {max_vz}");
 }
