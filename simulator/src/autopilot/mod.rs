@@ -303,7 +303,9 @@ impl Autopilot {
             return self.controller.stop();
         }
 
-        let nav = self.task.step(dt, t_s, state, &self.home_ned, self.offboard.latest(), &self.params);
+        let on_ground = self.land.landed() || self.takeoff_ramp_start_s.is_some();
+        let nav =
+            self.task.step(dt, t_s, on_ground, state, &self.home_ned, self.offboard.latest(), &self.params);
         self.nav_taking_off = nav.taking_off;
         self.nav_landing = nav.landing;
         if let Some(NavEvent::TakeoffDone { hold_point, yaw }) = nav.event {

@@ -6,8 +6,12 @@
 //! `RTL_DESCEND_ALT`, waits `RTL_LAND_DELAY` and lands. Offboard passes the companion's
 //! setpoint through.
 //!
-//! Moves are flown as a "carrot": the setpoint travels towards the goal at the mode's speed
-//! with a velocity feed-forward, and waits when it gets too far ahead of the vehicle.
+//! Moves are flown as a [`Carrot`]: a position setpoint with velocity and (smoothed)
+//! acceleration feed-forward that travels in a straight line to the goal, speeding up at the
+//! mode's acceleration limit (`MPC_ACC_HOR`, `MPC_ACC_UP_MAX`, `MPC_ACC_DOWN_MAX`) and
+//! braking gently enough to stop at the goal without overshoot. It slows down and waits when
+//! it gets too far ahead of the vehicle. On the ground and during the takeoff ramp a takeoff
+//! is a plain climb-rate setpoint; its carrot starts from the vehicle once the ramp is over.
 
 use nalgebra::{Vector2, Vector3};
 
@@ -18,8 +22,6 @@ use super::control::attitude::yaw_of;
 use super::offboard::OffboardSetpoint;
 use super::params::{Param, ParamTable};
 
-/// How far the carrot may lead the vehicle, m.
-const MAX_LEAD_M: f64 = 1.0;
 /// Horizontal arrival radius above home, m (bounded by `NAV_ACC_RAD`).
 const HOME_ARRIVAL_M: f64 = 1.0;
 
@@ -38,12 +40,12 @@ pub enum RtlPhase {
 pub enum Task {
     /// Hold `point` (Hold, Position).
     Hold { point: Vector3<f64>, yaw: f64 },
-    /// Climb to `target`; `carrot_z` is the moving altitude setpoint.
-    Takeoff { target: Vector3<f64>, carrot_z: f64, yaw: f64 },
+    /// Climb to `target` along `carrot`.
+    Takeoff { target: Vector3<f64>, carrot: Carrot, yaw: f64 },
     /// Descend above `xy`.
     Land { xy: Vector2<f64>, yaw: f64 },
     /// Return to launch.
-    Rtl { phase: RtlPhase, carrot: Vector3<f64>, goal: Vector3<f64>, yaw: f64 },
+    Rtl { phase: RtlPhase, carrot: Carrot, goal: Vector3<f64>, yaw: f64 },
     /// Fly the offboard setpoint; `yaw` is the held (or yaw-rate integrated) heading.
     Offboard { yaw: f64 },
 }
@@ -96,7 +98,7 @@ pub fn takeoff_task(
     let target_z = (home.z - alt).min(state.pos_ned.z);
     Task::Takeoff {
         target: Vector3::new(state.pos_ned.x, state.pos_ned.y, target_z),
-        carrot_z: state.pos_ned.z,
+        carrot: Carrot::at(state.pos_ned),
         yaw: yaw_of(&state.att_frd_to_ned),
     }
 }
@@ -115,7 +117,7 @@ pub fn rtl_task(state: &VehicleState, home: &Vector3<f64>, landed: bool, params:
     let climb_z = (home.z - params.f(Param::RTL_RETURN_ALT)).min(state.pos_ned.z);
     Task::Rtl {
         phase: if landed { RtlPhase::Land } else { RtlPhase::Climb },
-        carrot: Vector3::new(stop.x, stop.y, state.pos_ned.z),
+        carrot: Carrot::at(Vector3::new(stop.x, stop.y, state.pos_ned.z)),
         goal: Vector3::new(stop.x, stop.y, climb_z),
         yaw: yaw_of(&state.att_frd_to_ned),
     }
@@ -135,28 +137,88 @@ pub fn land_speed(alt_m: f64, params: &ParamTable) -> f64 {
     }
 }
 
-/// Move `carrot` towards `goal` at `speed`, not leading `pos` by more than [`MAX_LEAD_M`].
-/// Returns the feed-forward velocity.
-fn advance(
-    carrot: &mut Vector3<f64>,
-    goal: &Vector3<f64>,
-    pos: &Vector3<f64>,
-    speed: f64,
-    dt: f64,
-) -> Vector3<f64> {
-    let to_goal = goal - *carrot;
-    let dist = to_goal.norm();
-    if dist < 1e-9 {
-        *carrot = *goal;
-        return Vector3::zeros();
+/// The carrot slows down when it leads the vehicle by more than this, m ...
+const LEAD_SLOW_M: f64 = 1.0;
+/// ... and waits when it leads by this much, m.
+const LEAD_STOP_M: f64 = 2.0;
+/// The carrot reaches its goal even when the vehicle is there first: it brakes as if the
+/// vehicle were at least this far from the goal, m.
+const CREEP_M: f64 = 0.05;
+/// The carrot is at its goal once this close, m.
+const ARRIVAL_M: f64 = 0.001;
+/// Share of the acceleration limit a carrot plans to brake with.
+const BRAKE_SHARE: f64 = 0.3;
+/// Time constant that smooths the carrot's acceleration into a feed-forward, s.
+const ACCEL_FF_SMOOTHING_S: f64 = 0.25;
+
+/// A setpoint travelling in a straight line to a goal: the auto modes' trajectory.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Carrot {
+    /// Where the setpoint is, local NED, m.
+    pub pos: Vector3<f64>,
+    /// How fast it travels towards the goal, m/s.
+    pub speed: f64,
+    /// Acceleration feed-forward: the carrot's acceleration, smoothed, NED, m/s².
+    pub accel: Vector3<f64>,
+}
+
+/// Limits of one carrot move.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CarrotLimits {
+    pub speed_m_s: f64,
+    pub acc_m_s2: f64,
+}
+
+impl Carrot {
+    /// A carrot at rest at `pos`.
+    pub fn at(pos: Vector3<f64>) -> Self {
+        Self { pos, speed: 0.0, accel: Vector3::zeros() }
     }
-    if (*carrot - pos).norm() > MAX_LEAD_M {
-        return Vector3::zeros();
+
+    /// Travel towards `goal` for `dt`: speed up at the acceleration limit to the speed
+    /// limit and brake in time to stop at the goal. It slows down and waits when it leads
+    /// the vehicle at `pos` by more than [`LEAD_SLOW_M`]. Returns the velocity and
+    /// acceleration feed-forward.
+    pub fn advance(
+        &mut self,
+        goal: &Vector3<f64>,
+        pos: &Vector3<f64>,
+        lim: &CarrotLimits,
+        dt: f64,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let to_goal = goal - self.pos;
+        let dist = to_goal.norm();
+        let acc = lim.acc_m_s2.max(0.1);
+        let dir = if dist > 1e-9 { to_goal / dist } else { Vector3::zeros() };
+        let lead = (self.pos - pos).dot(&dir);
+        let follow = ((LEAD_STOP_M - lead) / (LEAD_STOP_M - LEAD_SLOW_M)).clamp(0.0, 1.0);
+        // Brake for the goal from whichever is closer to it, carrot or vehicle (the carrot
+        // still creeps the last few centimetres), at a share of the acceleration limit: the
+        // rest is left to the position loop, to take up the vehicle's lag and its velocity
+        // integrator letting go of the drag it compensated.
+        let brake_dist = dist.min((goal - pos).dot(&dir).max(0.0) + CREEP_M);
+        let stop_speed = (2.0 * BRAKE_SHARE * acc * brake_dist).sqrt();
+        let target = lim.speed_m_s.max(0.0).min(stop_speed) * follow;
+        let speed = target.min(self.speed + acc * dt);
+        if dt > 0.0 {
+            let raw = dir * ((speed - self.speed) / dt).clamp(-2.0 * acc, acc);
+            self.accel += (raw - self.accel) * (dt / ACCEL_FF_SMOOTHING_S.max(dt));
+        }
+        self.speed = speed;
+        let step = self.speed * dt;
+        if step >= dist || dist - step < ARRIVAL_M {
+            self.pos = *goal;
+            self.speed = 0.0;
+        } else {
+            self.pos += dir * step;
+        }
+        (dir * self.speed, self.accel)
     }
-    let dir = to_goal / dist;
-    let step = (speed * dt).min(dist);
-    *carrot += dir * step;
-    if step < dist { dir * speed } else { Vector3::zeros() }
+}
+
+/// Limits of a move at the `speed` and `acc` parameters.
+fn carrot_limits(params: &ParamTable, speed: Param, acc: Param) -> CarrotLimits {
+    CarrotLimits { speed_m_s: params.f(speed), acc_m_s2: params.f(acc) }
 }
 
 fn landing_sp(
@@ -177,11 +239,14 @@ fn landing_sp(
 }
 
 impl Task {
-    /// One navigator step.
+    /// One navigator step. `on_ground` is true while the vehicle is landed or in its takeoff
+    /// ramp: a takeoff then asks for a climb rate and its carrot waits with the vehicle.
+    #[allow(clippy::too_many_arguments)]
     pub fn step(
         &mut self,
         dt_s: f64,
         t_s: f64,
+        on_ground: bool,
         state: &VehicleState,
         home: &Vector3<f64>,
         offboard: Option<&OffboardSetpoint>,
@@ -196,15 +261,37 @@ impl Task {
         };
         match self {
             Task::Hold { point, yaw } => out.sp = TrajectorySetpoint::hold(*point, *yaw),
-            Task::Takeoff { target, carrot_z, yaw } => {
-                let mut carrot = Vector3::new(target.x, target.y, *carrot_z);
+            Task::Takeoff { target, carrot, yaw } => {
                 let speed = params.f(Param::MPC_TKO_SPEED);
-                let ff = advance(&mut carrot, target, &state.pos_ned, speed, dt_s);
-                *carrot_z = carrot.z;
-                out.sp = TrajectorySetpoint { vel_ned: ff, ..TrajectorySetpoint::hold(carrot, *yaw) };
                 out.taking_off = true;
+                if on_ground && carrot.pos != *target {
+                    // Climb-rate takeoff (the autopilot ramps it), never faster than the
+                    // carrot could stop for; the carrot starts from the vehicle, at its
+                    // climb rate, once the ramp is over.
+                    let to_go = (state.pos_ned.z - target.z).max(0.0);
+                    let brake = BRAKE_SHARE * params.f(Param::MPC_ACC_UP_MAX).max(0.1);
+                    let climb = speed.min((2.0 * brake * to_go).sqrt());
+                    *carrot = Carrot {
+                        pos: Vector3::new(target.x, target.y, state.pos_ned.z),
+                        speed: (-state.vel_ned.z).clamp(0.0, climb),
+                        accel: Vector3::zeros(),
+                    };
+                    out.sp = TrajectorySetpoint {
+                        pos_ned: Vector3::new(target.x, target.y, f64::NAN),
+                        vel_ned: Vector3::new(0.0, 0.0, -climb),
+                        ..TrajectorySetpoint::hold(*target, *yaw)
+                    };
+                    return out;
+                }
+                let lim = carrot_limits(params, Param::MPC_TKO_SPEED, Param::MPC_ACC_UP_MAX);
+                let (vel, acc) = carrot.advance(target, &state.pos_ned, &lim, dt_s);
+                out.sp = TrajectorySetpoint {
+                    vel_ned: vel,
+                    acc_ned: acc,
+                    ..TrajectorySetpoint::hold(carrot.pos, *yaw)
+                };
                 let reached = (state.pos_ned.z - target.z).abs() < params.f(Param::NAV_MC_ALT_RAD);
-                if reached && carrot == *target {
+                if reached && carrot.pos == *target {
                     out.event = Some(NavEvent::TakeoffDone { hold_point: *target, yaw: *yaw });
                 }
             }
@@ -213,7 +300,7 @@ impl Task {
                 out.landing = true;
             }
             Task::Rtl { phase, carrot, goal, yaw } => {
-                let (next, ff) = rtl_step(phase, carrot, goal, dt_s, t_s, state, home, params);
+                let (next, (vel, acc)) = rtl_step(phase, carrot, goal, dt_s, t_s, state, home, params);
                 if let Some(p) = next {
                     *phase = p;
                 }
@@ -221,7 +308,11 @@ impl Task {
                     out.sp = landing_sp(goal.xy(), *yaw, state, home, params);
                     out.landing = true;
                 } else {
-                    out.sp = TrajectorySetpoint { vel_ned: ff, ..TrajectorySetpoint::hold(*carrot, *yaw) };
+                    out.sp = TrajectorySetpoint {
+                        vel_ned: vel,
+                        acc_ned: acc,
+                        ..TrajectorySetpoint::hold(carrot.pos, *yaw)
+                    };
                 }
             }
             Task::Offboard { yaw } => {
@@ -245,29 +336,31 @@ impl Task {
 #[allow(clippy::too_many_arguments)]
 fn rtl_step(
     phase: &RtlPhase,
-    carrot: &mut Vector3<f64>,
+    carrot: &mut Carrot,
     goal: &mut Vector3<f64>,
     dt_s: f64,
     t_s: f64,
     state: &VehicleState,
     home: &Vector3<f64>,
     params: &ParamTable,
-) -> (Option<RtlPhase>, Vector3<f64>) {
+) -> (Option<RtlPhase>, (Vector3<f64>, Vector3<f64>)) {
     let alt_rad = params.f(Param::NAV_MC_ALT_RAD);
+    let mut fly = |speed: Param, acc: Param| {
+        carrot.advance(goal, &state.pos_ned, &carrot_limits(params, speed, acc), dt_s)
+    };
     match *phase {
         RtlPhase::Climb => {
-            let ff = advance(carrot, goal, &state.pos_ned, params.f(Param::MPC_Z_VEL_MAX_UP), dt_s);
-            if carrot == goal && (state.pos_ned.z - goal.z).abs() < alt_rad {
+            let ff = fly(Param::MPC_Z_VEL_MAX_UP, Param::MPC_ACC_UP_MAX);
+            if carrot.pos == *goal && (state.pos_ned.z - goal.z).abs() < alt_rad {
                 *goal = Vector3::new(home.x, home.y, goal.z);
                 return (Some(RtlPhase::Return), ff);
             }
             (None, ff)
         }
         RtlPhase::Return => {
-            let speed = params.f(Param::MPC_XY_CRUISE);
-            let ff = advance(carrot, goal, &state.pos_ned, speed, dt_s);
+            let ff = fly(Param::MPC_XY_CRUISE, Param::MPC_ACC_HOR);
             let radius = params.f(Param::NAV_ACC_RAD).min(HOME_ARRIVAL_M);
-            if carrot == goal && (state.pos_ned.xy() - goal.xy()).norm() < radius {
+            if carrot.pos == *goal && (state.pos_ned.xy() - goal.xy()).norm() < radius {
                 let descend_z = (home.z - params.f(Param::RTL_DESCEND_ALT)).max(goal.z);
                 *goal = Vector3::new(goal.x, goal.y, descend_z);
                 return (Some(RtlPhase::Descend), ff);
@@ -275,9 +368,8 @@ fn rtl_step(
             (None, ff)
         }
         RtlPhase::Descend => {
-            let speed = params.f(Param::MPC_Z_V_AUTO_DN);
-            let ff = advance(carrot, goal, &state.pos_ned, speed, dt_s);
-            if carrot == goal && (state.pos_ned.z - goal.z).abs() < alt_rad {
+            let ff = fly(Param::MPC_Z_V_AUTO_DN, Param::MPC_ACC_DOWN_MAX);
+            if carrot.pos == *goal && (state.pos_ned.z - goal.z).abs() < alt_rad {
                 let delay = params.f(Param::RTL_LAND_DELAY);
                 let until_s = if delay < 0.0 { f64::INFINITY } else { t_s + delay };
                 return (Some(RtlPhase::Loiter { until_s }), ff);
@@ -285,10 +377,11 @@ fn rtl_step(
             (None, ff)
         }
         RtlPhase::Loiter { until_s } => {
-            *carrot = *goal;
-            (if t_s >= until_s { Some(RtlPhase::Land) } else { None }, Vector3::zeros())
+            // At the goal: the carrot stays, its acceleration feed-forward fades out.
+            let ff = fly(Param::MPC_XY_CRUISE, Param::MPC_ACC_HOR);
+            (if t_s >= until_s { Some(RtlPhase::Land) } else { None }, ff)
         }
-        RtlPhase::Land => (None, Vector3::zeros()),
+        RtlPhase::Land => (None, (Vector3::zeros(), Vector3::zeros())),
     }
 }
 
@@ -326,15 +419,56 @@ mod tests {
         }
     }
 
+    const LIM: CarrotLimits = CarrotLimits { speed_m_s: 5.0, acc_m_s2: 3.0 };
+
+    #[test]
+    fn carrot_speeds_up_cruises_and_stops_at_the_goal_within_its_limits() {
+        let goal = Vector3::new(20.0, 0.0, -5.0);
+        let mut c = Carrot::at(Vector3::new(0.0, 0.0, -5.0));
+        let (mut max_speed, mut max_acc, mut max_jerk, mut max_dv) = (0.0_f64, 0.0_f64, 0.0_f64, 0.0_f64);
+        let (mut prev_vel, mut prev_acc) = (Vector3::zeros(), Vector3::zeros());
+        let mut steps = 0;
+        while c.pos != goal && steps < 100_000 {
+            // A vehicle sitting on the carrot.
+            let pos = c.pos;
+            let (vel, acc) = c.advance(&goal, &pos, &LIM, 0.001);
+            assert!(vel.y == 0.0 && vel.z == 0.0 && vel.x >= 0.0 && acc.y == 0.0 && acc.z == 0.0);
+            max_speed = max_speed.max(vel.x);
+            max_acc = max_acc.max(acc.x.abs());
+            if vel.x > 0.2 {
+                max_dv = max_dv.max((vel - prev_vel).norm() / 0.001);
+            }
+            max_jerk = max_jerk.max((acc - prev_acc).norm() / 0.001);
+            (prev_vel, prev_acc) = (vel, acc);
+            steps += 1;
+        }
+        let t = f64::from(steps) * 0.001;
+        assert_eq!(c.pos, goal);
+        assert!((max_speed - 5.0).abs() < 1e-9, "{max_speed}");
+        assert!(max_dv <= 3.0 + 1e-6, "speed changes at most at the acceleration limit: {max_dv}");
+        assert!(max_acc <= 3.0 + 1e-9, "{max_acc}");
+        assert!(max_jerk <= 3.0 * 3.0 / ACCEL_FF_SMOOTHING_S + 1e-6, "smooth feed-forward: {max_jerk}");
+        assert!(prev_vel.norm() < 0.1, "arrives at rest: {prev_vel}");
+        // 20 m at 5 m/s: speeding up at 3 m/s² (1.67 s, 4.2 m), cruising (0.39 s, 1.9 m)
+        // and braking at 0.9 m/s² (5.56 s, 13.9 m): 7.6 s.
+        assert!((t - 7.6).abs() < 0.1, "{t}");
+        // At the goal the feed-forward fades out.
+        let (vel, acc) = c.advance(&goal, &goal, &LIM, 0.001);
+        assert_eq!(vel, Vector3::zeros());
+        assert!(acc.norm() <= prev_acc.norm());
+    }
+
     #[test]
     fn carrot_waits_for_the_vehicle() {
-        let mut c = Vector3::zeros();
         let goal = Vector3::new(0.0, 0.0, -10.0);
+        let mut c = Carrot::at(Vector3::zeros());
         let pos = Vector3::zeros();
-        for _ in 0..10_000 {
-            advance(&mut c, &goal, &pos, 1.5, 0.001);
+        for _ in 0..20_000 {
+            c.advance(&goal, &pos, &LIM, 0.001);
+            assert!(c.pos.z >= -LEAD_STOP_M, "{c:?}");
         }
-        assert!(c.z < -0.99 && c.z > -1.01, "{c}");
+        assert!(c.pos.z < -LEAD_SLOW_M, "{c:?}");
+        assert!(c.speed < 0.01, "{c:?}");
     }
 
     #[test]

@@ -119,6 +119,8 @@ params! {
     MPC_Z_V_AUTO_DN: F32 = 1.5, [0.5, 4.0], "m/s", "Descent rate in auto modes (high above ground)";
     MPC_TILTMAX_AIR: F32 = 45.0, [20.0, 89.0], "deg", "Maximum tilt in the air";
     MPC_ACC_HOR: F32 = 3.0, [2.0, 15.0], "m/s^2", "Horizontal acceleration of the auto modes' trajectories";
+    MPC_ACC_UP_MAX: F32 = 4.0, [2.0, 15.0], "m/s^2", "Upward acceleration of the auto modes' trajectories";
+    MPC_ACC_DOWN_MAX: F32 = 3.0, [2.0, 15.0], "m/s^2", "Downward acceleration of the auto modes' trajectories";
     MPC_ACC_HOR_MAX: F32 = 5.0, [2.0, 15.0], "m/s^2", "Horizontal acceleration of manual Position mode (unused: no manual input)";
     MPC_THR_MIN: F32 = 0.12, [0.05, 0.5], "", "Minimum collective thrust in the air (fraction of maximum)";
     MPC_THR_MAX: F32 = 1.0, [0.0, 1.0], "", "Maximum collective thrust (fraction of maximum)";

@@ -1,6 +1,7 @@
 //! Autopilot tests: command and mode rules, and closed-loop flights against the real
 //! vehicle physics at 1 kHz.
 
+mod auto_paths;
 mod commands;
 mod failsafes;
 mod flight;
@@ -24,6 +25,8 @@ pub struct Flight {
     pub stream: Option<OffboardSetpoint>,
     pub stream_hz: f64,
     next_sp_t: f64,
+    /// The motor command of the last step.
+    pub last_cmd: MotorCommand,
 }
 
 impl Flight {
@@ -40,6 +43,7 @@ impl Flight {
             stream: None,
             stream_hz: 20.0,
             next_sp_t: 0.0,
+            last_cmd: MotorCommand([0.0; 4]),
         }
     }
 
@@ -84,6 +88,7 @@ impl Flight {
         let m = self.ap.update(t, &s, DT);
         assert!(m.0.iter().all(|c| c.is_finite() && (0.0..=1.0).contains(c)), "bad command {m:?} at {t}");
         self.veh.step(&m, DT);
+        self.last_cmd = m;
         self.steps += 1;
     }
 
