@@ -162,9 +162,25 @@ fn return_to_launch_climbs_returns_and_lands() {
     f.offboard(pos_sp([6.0, 4.0, -3.0], None));
     f.run(10.0);
     assert_eq!(f.cmd(AutopilotCommand::ReturnToLaunch), CommandOutcome::Accepted);
+    let landing = |f: &Flight| matches!(f.ap.task, modes::Task::Rtl { phase: modes::RtlPhase::Land, .. });
     let mut max_alt: f64 = 0.0;
+    let t0 = f.t();
+    while !landing(&f) {
+        assert!(f.t() - t0 < 60.0, "starts landing");
+        f.step();
+        max_alt = max_alt.max(f.alt());
+    }
+    // Where the landing starts: above home, at RTL_DESCEND_ALT, (nearly) at rest.
+    let (alt_land, s_land) = (f.alt(), *f.state());
+    eprintln!(
+        "return: peak {max_alt:.2} m (RTL_RETURN_ALT 5), landing starts at {alt_land:.2} m (RTL_DESCEND_ALT 3), {:.2} m from home, {:.2} m/s",
+        s_land.pos_ned.xy().norm(),
+        s_land.vel_ned.norm()
+    );
+    assert!((max_alt - 5.0).abs() < 0.3, "peak altitude {max_alt}");
+    assert!((alt_land - 3.0).abs() < 0.3, "landing starts at {alt_land}");
+    assert!(s_land.vel_ned.norm() < 0.3 && s_land.pos_ned.xy().norm() < 0.5, "hovers above home: {s_land:?}");
     let t = f.run_until(60.0, |f| !f.status().armed);
-    let _ = &mut max_alt;
     assert!(t.is_some(), "lands and disarms");
     let s = f.state();
     assert!(s.pos_ned.xy().norm() < 0.5, "lands at home: {}", s.pos_ned);
