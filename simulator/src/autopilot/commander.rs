@@ -75,7 +75,8 @@ pub enum PrearmFailure {
     NotLevel,
     /// Moving or rotating.
     Moving,
-    /// The current mode does not allow arming (Land, Return, manual modes).
+    /// The current mode does not allow arming (Land, Return, manual modes, Position: there is
+    /// no manual control input).
     ModeNotArmable,
     /// OFFBOARD without a live setpoint stream.
     NoOffboardSignal,
@@ -132,7 +133,7 @@ pub fn prearm_check(
         Px4Mode::AutoLand | Px4Mode::AutoRtl | Px4Mode::AutoReady | Px4Mode::AutoMission => {
             Err(PrearmFailure::ModeNotArmable)
         }
-        Px4Mode::Manual | Px4Mode::Stabilized | Px4Mode::Acro | Px4Mode::Altctl => {
+        Px4Mode::Manual | Px4Mode::Stabilized | Px4Mode::Acro | Px4Mode::Altctl | Px4Mode::Posctl => {
             Err(PrearmFailure::ModeNotArmable)
         }
         Px4Mode::Offboard if !offboard_ok => Err(PrearmFailure::NoOffboardSignal),
@@ -145,18 +146,14 @@ pub fn prearm_check(
 pub fn mode_selectable(mode: Px4Mode, offboard_established: bool) -> Result<(), CommandOutcome> {
     let reject = |why: &str| Err(CommandOutcome::TemporarilyRejected(why.to_owned()));
     match mode {
-        Px4Mode::AutoLoiter
-        | Px4Mode::Posctl
-        | Px4Mode::AutoTakeoff
-        | Px4Mode::AutoLand
-        | Px4Mode::AutoRtl => Ok(()),
+        Px4Mode::AutoLoiter | Px4Mode::AutoTakeoff | Px4Mode::AutoLand | Px4Mode::AutoRtl => Ok(()),
         Px4Mode::Offboard if offboard_established => Ok(()),
         Px4Mode::Offboard => reject(
             "Switching to OFFBOARD is currently not available: stream setpoints (> 2 Hz) for at least 1 s first",
         ),
         Px4Mode::AutoMission => reject("Switching to AUTO.MISSION is not available: no valid mission"),
         Px4Mode::AutoReady => reject("AUTO.READY cannot be selected"),
-        Px4Mode::Manual | Px4Mode::Stabilized | Px4Mode::Acro | Px4Mode::Altctl => {
+        Px4Mode::Manual | Px4Mode::Stabilized | Px4Mode::Acro | Px4Mode::Altctl | Px4Mode::Posctl => {
             reject("Switching to a manual mode is not available: no manual control input")
         }
     }
@@ -247,6 +244,7 @@ mod tests {
         s.omega_frd.z = 1.0;
         assert_eq!(prearm_check(&s, Px4Mode::AutoLoiter, false, B::None), Err(PrearmFailure::Moving));
         assert_eq!(prearm_check(&ok, Px4Mode::AutoLand, true, B::None), Err(PrearmFailure::ModeNotArmable));
+        assert_eq!(prearm_check(&ok, Px4Mode::Posctl, true, B::None), Err(PrearmFailure::ModeNotArmable));
         assert_eq!(
             prearm_check(&ok, Px4Mode::Offboard, false, B::None),
             Err(PrearmFailure::NoOffboardSignal)
@@ -268,6 +266,7 @@ mod tests {
         ));
         assert!(mode_selectable(Px4Mode::Offboard, true).is_ok());
         assert!(mode_selectable(Px4Mode::Manual, true).is_err());
+        assert!(mode_selectable(Px4Mode::Posctl, true).is_err(), "no manual control input");
         assert!(mode_selectable(Px4Mode::AutoMission, true).is_err());
     }
 

@@ -1,5 +1,5 @@
 //! A PX4-like multicopter autopilot as a pure core: arming and prearm checks, flight modes
-//! (Takeoff, Hold, Land, Return, Offboard, Position), PX4's offboard rules and failsafe,
+//! (Takeoff, Hold, Land, Return, Offboard; no manual modes), PX4's offboard rules and failsafe,
 //! land detection, and the cascaded controllers down to motor commands.
 //!
 //! No I/O and no clock: every call carries the simulated time `t_s` (seconds) and the

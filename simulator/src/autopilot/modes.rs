@@ -38,7 +38,7 @@ pub enum RtlPhase {
 /// The navigator's current task.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Task {
-    /// Hold `point` (Hold, Position).
+    /// Hold `point` (Hold).
     Hold { point: Vector3<f64>, yaw: f64 },
     /// Climb to `target` along `carrot`.
     Takeoff { target: Vector3<f64>, carrot: Carrot, yaw: f64 },

@@ -59,9 +59,10 @@ fn offboard_needs_a_stream_of_more_than_a_second() {
 }
 
 #[test]
-fn manual_and_mission_modes_are_refused_posctl_is_hold_like() {
+fn manual_position_and_mission_modes_are_refused() {
     let mut f = Flight::new();
     for m in [
+        Px4Mode::Posctl,
         Px4Mode::Manual,
         Px4Mode::Stabilized,
         Px4Mode::Acro,
@@ -72,12 +73,13 @@ fn manual_and_mission_modes_are_refused_posctl_is_hold_like() {
         assert!(matches!(f.cmd(AutopilotCommand::SetMode(m)), CommandOutcome::TemporarilyRejected(_)), "{m}");
         assert_eq!(f.status().mode, Px4Mode::AutoLoiter);
     }
+    // In the air as well: Position mode needs manual control input, which there is none of.
     f.airborne();
-    assert_eq!(f.cmd(AutopilotCommand::SetMode(Px4Mode::Posctl)), CommandOutcome::Accepted);
-    let p0 = f.state().pos_ned;
-    f.run(5.0);
-    assert_eq!(f.status().mode, Px4Mode::Posctl);
-    assert!((f.state().pos_ned - p0).norm() < 0.05);
+    assert!(matches!(
+        f.cmd(AutopilotCommand::SetMode(Px4Mode::Posctl)),
+        CommandOutcome::TemporarilyRejected(_)
+    ));
+    assert_eq!(f.status().mode, Px4Mode::AutoLoiter);
 }
 
 #[test]
