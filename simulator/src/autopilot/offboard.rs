@@ -61,7 +61,8 @@ impl OffboardSetpoint {
     }
 
     /// The controller target for this setpoint. `held_yaw_rad` is the heading to keep when
-    /// the setpoint gives none (with a yaw rate it is the integrated heading).
+    /// the setpoint gives none (with a yaw rate it is the integrated heading). A yaw rate
+    /// given with a yaw is its feed-forward, as in PX4's `trajectory_setpoint`.
     pub fn to_trajectory(&self, held_yaw_rad: f64) -> TrajectorySetpoint {
         let nan = Vector3::repeat(f64::NAN);
         TrajectorySetpoint {
@@ -73,7 +74,7 @@ impl OffboardSetpoint {
             },
             acc_ned: self.accel_ned.unwrap_or_else(Vector3::zeros),
             yaw_rad: self.yaw_rad.unwrap_or(held_yaw_rad),
-            yaw_rate_rad_s: if self.yaw_rad.is_some() { 0.0 } else { self.yaw_rate_rad_s.unwrap_or(0.0) },
+            yaw_rate_rad_s: self.yaw_rate_rad_s.unwrap_or(0.0),
         }
     }
 }
@@ -222,5 +223,9 @@ mod tests {
         assert!(t.vel_ned.iter().all(|c| c.is_nan()));
         assert_eq!(t.acc_ned.x, 0.5);
         assert_eq!(t.yaw_rate_rad_s, 0.2);
+        // Yaw with a yaw rate: the heading to fly and its rate feed-forward.
+        let sp = OffboardSetpoint { yaw_rad: Some(1.0), yaw_rate_rad_s: Some(0.3), ..vel([0.0; 3]) };
+        let t = sp.to_trajectory(0.0);
+        assert_eq!((t.yaw_rad, t.yaw_rate_rad_s), (1.0, 0.3));
     }
 }
