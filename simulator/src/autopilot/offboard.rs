@@ -12,7 +12,7 @@ use nalgebra::Vector3;
 
 use super::control::TrajectorySetpoint;
 
-/// Longest gap between setpoints that still counts as streaming (2 Hz).
+/// Setpoints must come closer together than this to count as streaming (more than 2 Hz).
 pub const STREAM_MAX_GAP_S: f64 = 0.5;
 /// How long setpoints must have been streaming before OFFBOARD may be engaged.
 pub const STREAM_MIN_DURATION_S: f64 = 1.0;
@@ -97,7 +97,7 @@ impl OffboardStream {
             self.rejected += 1;
             return Err(e);
         }
-        let continuing = self.last.is_some() && t_s - self.last_t_s <= STREAM_MAX_GAP_S;
+        let continuing = self.last.is_some() && t_s - self.last_t_s < STREAM_MAX_GAP_S;
         if !continuing {
             self.stream_start_t_s = t_s;
         }
@@ -116,7 +116,7 @@ impl OffboardStream {
     /// [`STREAM_MIN_DURATION_S`] up to `t_s`: OFFBOARD may be engaged.
     pub fn established(&self, t_s: f64) -> bool {
         self.last.is_some()
-            && t_s - self.last_t_s <= STREAM_MAX_GAP_S
+            && t_s - self.last_t_s < STREAM_MAX_GAP_S
             && self.last_t_s - self.stream_start_t_s >= STREAM_MIN_DURATION_S
     }
 
@@ -158,12 +158,28 @@ mod tests {
         }
         // 1.0 s of setpoints at 10 Hz.
         assert!(s.established(1.0));
-        assert!(s.established(1.5));
-        // Too old.
-        assert!(!s.established(1.51));
+        assert!(s.established(1.49));
+        // Too old: nothing for half a second.
+        assert!(!s.established(1.5));
         // A gap restarts the stream.
         s.receive(3.0, vel([0.0; 3])).unwrap();
         assert!(!s.established(3.0));
+    }
+
+    #[test]
+    fn a_2_hz_stream_is_not_enough() {
+        let mut s = OffboardStream::default();
+        for i in 0..10 {
+            let t = f64::from(i) * 0.5;
+            s.receive(t, vel([0.0; 3])).unwrap();
+            assert!(!s.established(t), "{t}");
+        }
+        // Just faster than 2 Hz is.
+        let mut s = OffboardStream::default();
+        for i in 0..10 {
+            s.receive(f64::from(i) * 0.49, vel([0.0; 3])).unwrap();
+        }
+        assert!(s.established(9.0 * 0.49));
     }
 
     #[test]
