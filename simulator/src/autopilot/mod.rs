@@ -71,6 +71,9 @@ pub struct Autopilot {
     /// Battery remaining (0..1) as last reported, NaN if never.
     battery_remaining: f64,
     home_set: bool,
+    /// The last disarm happened in the air (the land detector then reports landed only
+    /// because the vehicle is disarmed): arming again must not move home.
+    disarmed_in_air: bool,
     /// Altitude of the last takeoff command, kept for a Takeoff armed later.
     takeoff_alt_m: Option<f64>,
     last_t_s: f64,
@@ -105,6 +108,7 @@ impl Autopilot {
             takeoff_alt_m: None,
             battery_remaining: f64::NAN,
             home_set: false,
+            disarmed_in_air: false,
             last_t_s: 0.0,
         }
     }
@@ -257,10 +261,11 @@ impl Autopilot {
         self.arming.arm(t_s);
         self.failsafe = None;
         self.battery_handled = BatteryWarning::None;
-        if self.land.landed() {
+        if self.land.landed() && !self.disarmed_in_air {
             self.home_ned = state.pos_ned;
             self.home_set = true;
         }
+        self.disarmed_in_air = false;
         // Arming restarts the current mode from here (a Takeoff armed on the ground climbs).
         let mode = self.mode;
         self.enter_mode(mode, state);
@@ -268,6 +273,7 @@ impl Autopilot {
     }
 
     fn disarm(&mut self) {
+        self.disarmed_in_air = !self.land.landed();
         self.arming.disarm();
         self.takeoff_ramp_start_s = None;
         // Land and Return cannot be armed in: fall back to Hold for the next flight.

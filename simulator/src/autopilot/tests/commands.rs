@@ -100,6 +100,27 @@ fn disarm_in_the_air_needs_force() {
 }
 
 #[test]
+fn forced_rearm_in_the_air_keeps_home() {
+    let mut f = Flight::new();
+    f.airborne();
+    let home = f.ap.home_ned();
+    assert_eq!(f.cmd(AutopilotCommand::Disarm { force: true }), CommandOutcome::Accepted);
+    f.run(0.05);
+    assert_eq!(f.status().landed_state, LandedState::OnGround, "disarmed counts as landed");
+    assert_eq!(f.cmd(AutopilotCommand::Arm { force: true }), CommandOutcome::Accepted);
+    assert_eq!(f.ap.home_ned(), home, "home stays where the flight started");
+    f.run(3.0);
+    assert!(f.status().armed && f.alt() > 2.0, "flies on: {} m", f.alt());
+    // Landing and arming again on the ground does set home there.
+    f.ap.home_ned = Vector3::new(5.0, 5.0, 0.0);
+    assert_eq!(f.cmd(AutopilotCommand::Land), CommandOutcome::Accepted);
+    f.run_until(30.0, |f| !f.status().armed).expect("lands and disarms");
+    f.step();
+    assert_eq!(f.cmd(AutopilotCommand::Arm { force: false }), CommandOutcome::Accepted);
+    assert!((f.ap.home_ned() - f.state().pos_ned).norm() < 1e-9);
+}
+
+#[test]
 fn infinite_takeoff_altitude_is_denied() {
     let mut f = Flight::new();
     assert!(matches!(
