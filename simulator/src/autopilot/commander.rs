@@ -82,6 +82,8 @@ pub enum PrearmFailure {
     NoOffboardSignal,
     /// Battery below `BAT_CRIT_THR`.
     BatteryLow,
+    /// Flight termination happened; only a restart clears it.
+    FlightTerminated,
 }
 
 impl PrearmFailure {
@@ -94,6 +96,7 @@ impl PrearmFailure {
             PrearmFailure::ModeNotArmable => "Arming denied: not possible in this flight mode",
             PrearmFailure::NoOffboardSignal => "Arming denied: no offboard setpoint stream",
             PrearmFailure::BatteryLow => "Preflight Fail: battery level below critical",
+            PrearmFailure::FlightTerminated => "Flight terminated: restart the autopilot to fly again",
         }
     }
 }

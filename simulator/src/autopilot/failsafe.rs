@@ -21,7 +21,8 @@ pub enum FailsafeAction {
     Land,
     /// Disarm immediately (motors off, even in the air).
     Disarm,
-    /// Flight termination: motors off and stay off until disarmed.
+    /// Flight termination: motors off, and they stay off (arming and mode changes are
+    /// refused) until the autopilot is restarted.
     Terminate,
 }
 

@@ -74,6 +74,9 @@ pub struct Autopilot {
     /// The last disarm happened in the air (the land detector then reports landed only
     /// because the vehicle is disarmed): arming again must not move home.
     disarmed_in_air: bool,
+    /// Flight termination happened: motors stay off and commands are refused until the
+    /// autopilot is restarted (MAV_CMD_DO_FLIGHTTERMINATION's "until power-cycled").
+    terminated: bool,
     /// Altitude of the last takeoff command, kept for a Takeoff armed later.
     takeoff_alt_m: Option<f64>,
     last_t_s: f64,
@@ -109,6 +112,7 @@ impl Autopilot {
             battery_remaining: f64::NAN,
             home_set: false,
             disarmed_in_air: false,
+            terminated: false,
             last_t_s: 0.0,
         }
     }
@@ -190,6 +194,12 @@ impl Autopilot {
     }
 
     fn command(&mut self, t_s: f64, state: &VehicleState, cmd: AutopilotCommand) -> CommandOutcome {
+        if self.terminated {
+            return match cmd {
+                AutopilotCommand::Disarm { .. } => CommandOutcome::Accepted,
+                _ => CommandOutcome::Denied(PrearmFailure::FlightTerminated.as_str().into()),
+            };
+        }
         match cmd {
             AutopilotCommand::Arm { force } => {
                 if self.arming.armed() {
@@ -293,7 +303,11 @@ impl Autopilot {
             self.home_ned = state.pos_ned;
             self.home_set = true;
         }
-        self.prearm = prearm_check(state, self.mode, self.offboard.established(t_s), self.battery_warning());
+        self.prearm = if self.terminated {
+            Err(PrearmFailure::FlightTerminated)
+        } else {
+            prearm_check(state, self.mode, self.offboard.established(t_s), self.battery_warning())
+        };
         if let Some(why) = self.arming.update(t_s, self.land.landed(), &self.params) {
             tracing::info!(?why, t_s, "auto-disarm");
             self.disarm();
@@ -384,7 +398,11 @@ impl Autopilot {
         self.failsafe = Some(action);
         match action {
             FailsafeAction::Warn => {}
-            FailsafeAction::Disarm | FailsafeAction::Terminate => self.disarm(),
+            FailsafeAction::Disarm => self.disarm(),
+            FailsafeAction::Terminate => {
+                self.terminated = true;
+                self.disarm();
+            }
             FailsafeAction::Hold | FailsafeAction::Rtl | FailsafeAction::Land => {
                 if let Some(mode) = action.mode() {
                     self.enter_mode(mode, state);

@@ -19,7 +19,8 @@ pub struct AutopilotStatus {
     pub prearm_ok: bool,
     /// The first failing prearm check; its message is `prearm_failure.as_str()`.
     pub prearm_failure: Option<PrearmFailure>,
-    /// The failsafe action taken, until the user selects a mode or arms again.
+    /// The failsafe action taken, until the user selects a mode or arms again (flight
+    /// termination stays).
     pub failsafe: Option<FailsafeAction>,
     /// Home position, local NED, m.
     pub home_ned: Vector3<f64>,
@@ -47,9 +48,11 @@ impl AutopilotStatus {
 }
 
 /// HEARTBEAT `system_status` (`MAV_STATE`): 3 standby (disarmed, whatever failsafe is left
-/// from the flight), 4 active, 5 critical (a failsafe beyond a warning is acting while armed).
+/// from the flight), 4 active, 5 critical (a failsafe beyond a warning is acting while armed),
+/// 7 flight termination (latched).
 pub fn mav_state(armed: bool, failsafe: Option<FailsafeAction>) -> u8 {
     match (armed, failsafe) {
+        (_, Some(FailsafeAction::Terminate)) => 7,
         (true, Some(a)) if a > FailsafeAction::Warn => 5,
         (true, _) => 4,
         (false, _) => 3,

@@ -183,6 +183,7 @@ fn heartbeat_carries_px4_custom_mode_armed_flag_and_state() {
     assert_eq!(state(true, Some(FailsafeAction::Warn)), MavState::MAV_STATE_ACTIVE);
     assert_eq!(state(true, Some(FailsafeAction::Land)), MavState::MAV_STATE_CRITICAL);
     assert_eq!(state(false, Some(FailsafeAction::Land)), MavState::MAV_STATE_STANDBY);
+    assert_eq!(state(false, Some(FailsafeAction::Terminate)), MavState::MAV_STATE_FLIGHT_TERMINATION);
 }
 
 #[test]

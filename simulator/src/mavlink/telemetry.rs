@@ -85,6 +85,7 @@ pub fn heartbeat(s: &Snapshot) -> MavMessage {
         base |= BASE_MODE_SAFETY_ARMED;
     }
     let system_status = match mav_state(s.armed, s.failsafe) {
+        7 => MavState::MAV_STATE_FLIGHT_TERMINATION,
         5 => MavState::MAV_STATE_CRITICAL,
         4 => MavState::MAV_STATE_ACTIVE,
         _ => MavState::MAV_STATE_STANDBY,

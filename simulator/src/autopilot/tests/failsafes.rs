@@ -205,3 +205,33 @@ fn a_mode_switch_after_offboard_loss_is_kept() {
     assert_eq!(f.status().failsafe, None);
     assert!((f.alt() - z).abs() < 0.3, "holds: {} -> {}", z, f.alt());
 }
+
+#[test]
+fn flight_termination_is_latched() {
+    let mut p = ParamTable::px4_defaults();
+    p.set("COM_OBL_RC_ACT", ParamValue::I32(6)).unwrap();
+    let mut f = Flight::with_params(p);
+    lose_offboard(&mut f);
+    f.run(1.5);
+    assert!(!f.status().armed);
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Terminate));
+    assert_eq!(f.status().mav_state(), 7, "MAV_STATE_FLIGHT_TERMINATION");
+    for cmd in [
+        AutopilotCommand::Arm { force: true },
+        AutopilotCommand::Arm { force: false },
+        AutopilotCommand::SetMode(Px4Mode::AutoLoiter),
+        AutopilotCommand::Takeoff { altitude_m: None },
+        AutopilotCommand::Land,
+    ] {
+        assert!(matches!(f.cmd(cmd), CommandOutcome::Denied(_)), "{cmd:?}");
+    }
+    f.stream(vel_sp([0.0; 3]));
+    f.run(5.0);
+    assert!(matches!(f.cmd(AutopilotCommand::SetMode(Px4Mode::Offboard)), CommandOutcome::Denied(_)));
+    let s = f.status();
+    assert!(!s.armed && !s.prearm_ok);
+    assert_eq!(s.prearm_failure, Some(PrearmFailure::FlightTerminated));
+    assert_eq!((s.failsafe, s.mav_state()), (Some(FailsafeAction::Terminate), 7));
+    assert!(f.state().on_ground && f.state().rotor_speed_rad_s.iter().all(|w| *w < 1.0), "motors off");
+    assert_eq!(f.cmd(AutopilotCommand::Disarm { force: false }), CommandOutcome::Accepted);
+}
