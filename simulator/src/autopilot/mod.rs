@@ -1,5 +1,5 @@
 //! A PX4-like multicopter autopilot as a pure core: arming and prearm checks, flight modes
-//! (Takeoff, Hold, Land, Return, Offboard, Position), PX4's offboard rules and failsafe,
+//! (Takeoff, Hold, Land, Return, Offboard; no manual modes), PX4's offboard rules and failsafe,
 //! land detection, and the cascaded controllers down to motor commands.
 //!
 //! No I/O and no clock: every call carries the simulated time `t_s` (seconds) and the
@@ -58,6 +58,9 @@ pub struct Autopilot {
     mode: Px4Mode,
     task: Task,
     failsafe: Option<FailsafeAction>,
+    /// Highest battery warning acted on in this flight. Each level triggers its action once:
+    /// after a user mode change only a worse level triggers again (PX4's user takeover).
+    battery_handled: BatteryWarning,
     prearm: Result<(), PrearmFailure>,
     home_ned: Vector3<f64>,
     feedback: ControlFeedback,
@@ -68,6 +71,12 @@ pub struct Autopilot {
     /// Battery remaining (0..1) as last reported, NaN if never.
     battery_remaining: f64,
     home_set: bool,
+    /// The last disarm happened in the air (the land detector then reports landed only
+    /// because the vehicle is disarmed): arming again must not move home.
+    disarmed_in_air: bool,
+    /// Flight termination happened: motors stay off and commands are refused until the
+    /// autopilot is restarted (MAV_CMD_DO_FLIGHTTERMINATION's "until power-cycled").
+    terminated: bool,
     /// Altitude of the last takeoff command, kept for a Takeoff armed later.
     takeoff_alt_m: Option<f64>,
     last_t_s: f64,
@@ -92,6 +101,7 @@ impl Autopilot {
             mode: Px4Mode::AutoLoiter,
             task: Task::Hold { point: Vector3::zeros(), yaw: 0.0 },
             failsafe: None,
+            battery_handled: BatteryWarning::None,
             prearm: Ok(()),
             home_ned: Vector3::zeros(),
             feedback,
@@ -101,6 +111,8 @@ impl Autopilot {
             takeoff_alt_m: None,
             battery_remaining: f64::NAN,
             home_set: false,
+            disarmed_in_air: false,
+            terminated: false,
             last_t_s: 0.0,
         }
     }
@@ -182,6 +194,12 @@ impl Autopilot {
     }
 
     fn command(&mut self, t_s: f64, state: &VehicleState, cmd: AutopilotCommand) -> CommandOutcome {
+        if self.terminated {
+            return match cmd {
+                AutopilotCommand::Disarm { .. } => CommandOutcome::Accepted,
+                _ => CommandOutcome::Denied(PrearmFailure::FlightTerminated.as_str().into()),
+            };
+        }
         match cmd {
             AutopilotCommand::Arm { force } => {
                 if self.arming.armed() {
@@ -224,7 +242,8 @@ impl Autopilot {
         }
     }
 
-    /// A user mode change: checked, clears any failsafe.
+    /// A user mode change: checked, clears any failsafe (the user takes over; a battery
+    /// failsafe comes back only if the battery gets worse, offboard loss only in OFFBOARD).
     fn select_mode(&mut self, t_s: f64, state: &VehicleState, mode: Px4Mode) -> CommandOutcome {
         if let Err(refusal) = commander::mode_selectable(mode, self.offboard.established(t_s)) {
             return refusal;
@@ -251,10 +270,12 @@ impl Autopilot {
     fn arm(&mut self, t_s: f64, state: &VehicleState) {
         self.arming.arm(t_s);
         self.failsafe = None;
-        if self.land.landed() {
+        self.battery_handled = BatteryWarning::None;
+        if self.land.landed() && !self.disarmed_in_air {
             self.home_ned = state.pos_ned;
             self.home_set = true;
         }
+        self.disarmed_in_air = false;
         // Arming restarts the current mode from here (a Takeoff armed on the ground climbs).
         let mode = self.mode;
         self.enter_mode(mode, state);
@@ -262,6 +283,7 @@ impl Autopilot {
     }
 
     fn disarm(&mut self) {
+        self.disarmed_in_air = !self.land.landed();
         self.arming.disarm();
         self.takeoff_ramp_start_s = None;
         // Land and Return cannot be armed in: fall back to Hold for the next flight.
@@ -281,7 +303,11 @@ impl Autopilot {
             self.home_ned = state.pos_ned;
             self.home_set = true;
         }
-        self.prearm = prearm_check(state, self.mode, self.offboard.established(t_s), self.battery_warning());
+        self.prearm = if self.terminated {
+            Err(PrearmFailure::FlightTerminated)
+        } else {
+            prearm_check(state, self.mode, self.offboard.established(t_s), self.battery_warning())
+        };
         if let Some(why) = self.arming.update(t_s, self.land.landed(), &self.params) {
             tracing::info!(?why, t_s, "auto-disarm");
             self.disarm();
@@ -297,7 +323,9 @@ impl Autopilot {
             return self.controller.stop();
         }
 
-        let nav = self.task.step(dt, t_s, state, &self.home_ned, self.offboard.latest(), &self.params);
+        let on_ground = self.land.landed() || self.takeoff_ramp_start_s.is_some();
+        let nav =
+            self.task.step(dt, t_s, on_ground, state, &self.home_ned, self.offboard.latest(), &self.params);
         self.nav_taking_off = nav.taking_off;
         self.nav_landing = nav.landing;
         if let Some(NavEvent::TakeoffDone { hold_point, yaw }) = nav.event {
@@ -352,7 +380,14 @@ impl Autopilot {
         let offboard_loss = (self.mode == Px4Mode::Offboard
             && self.offboard.lost(t_s, self.params.f(Param::COM_OF_LOSS_T)))
         .then(|| FailsafeAction::from_com_obl_rc_act(self.params.i(Param::COM_OBL_RC_ACT)));
-        let battery = self.battery_warning().action(self.params.i(Param::COM_LOW_BAT_ACT));
+        // A battery level acted on before (and perhaps taken over by the user) only warns.
+        let warning = self.battery_warning();
+        let battery = match warning.action(self.params.i(Param::COM_LOW_BAT_ACT)) {
+            Some(action) if warning > self.battery_handled => Some(action),
+            Some(_) => Some(FailsafeAction::Warn),
+            None => None,
+        };
+        self.battery_handled = self.battery_handled.max(warning);
         let Some(action) = failsafe::most_severe([offboard_loss, battery]) else {
             return;
         };
@@ -363,7 +398,11 @@ impl Autopilot {
         self.failsafe = Some(action);
         match action {
             FailsafeAction::Warn => {}
-            FailsafeAction::Disarm | FailsafeAction::Terminate => self.disarm(),
+            FailsafeAction::Disarm => self.disarm(),
+            FailsafeAction::Terminate => {
+                self.terminated = true;
+                self.disarm();
+            }
             FailsafeAction::Hold | FailsafeAction::Rtl | FailsafeAction::Land => {
                 if let Some(mode) = action.mode() {
                     self.enter_mode(mode, state);

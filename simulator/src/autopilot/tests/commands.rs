@@ -59,9 +59,10 @@ fn offboard_needs_a_stream_of_more_than_a_second() {
 }
 
 #[test]
-fn manual_and_mission_modes_are_refused_posctl_is_hold_like() {
+fn manual_position_and_mission_modes_are_refused() {
     let mut f = Flight::new();
     for m in [
+        Px4Mode::Posctl,
         Px4Mode::Manual,
         Px4Mode::Stabilized,
         Px4Mode::Acro,
@@ -72,12 +73,13 @@ fn manual_and_mission_modes_are_refused_posctl_is_hold_like() {
         assert!(matches!(f.cmd(AutopilotCommand::SetMode(m)), CommandOutcome::TemporarilyRejected(_)), "{m}");
         assert_eq!(f.status().mode, Px4Mode::AutoLoiter);
     }
+    // In the air as well: Position mode needs manual control input, which there is none of.
     f.airborne();
-    assert_eq!(f.cmd(AutopilotCommand::SetMode(Px4Mode::Posctl)), CommandOutcome::Accepted);
-    let p0 = f.state().pos_ned;
-    f.run(5.0);
-    assert_eq!(f.status().mode, Px4Mode::Posctl);
-    assert!((f.state().pos_ned - p0).norm() < 0.05);
+    assert!(matches!(
+        f.cmd(AutopilotCommand::SetMode(Px4Mode::Posctl)),
+        CommandOutcome::TemporarilyRejected(_)
+    ));
+    assert_eq!(f.status().mode, Px4Mode::AutoLoiter);
 }
 
 #[test]
@@ -95,6 +97,27 @@ fn disarm_in_the_air_needs_force() {
     assert!(f.state().vel_ned.z > 0.5, "falls with motors off");
     // Disarming a disarmed vehicle is fine, as is arming an armed one.
     assert_eq!(f.cmd(AutopilotCommand::Disarm { force: false }), CommandOutcome::Accepted);
+}
+
+#[test]
+fn forced_rearm_in_the_air_keeps_home() {
+    let mut f = Flight::new();
+    f.airborne();
+    let home = f.ap.home_ned();
+    assert_eq!(f.cmd(AutopilotCommand::Disarm { force: true }), CommandOutcome::Accepted);
+    f.run(0.05);
+    assert_eq!(f.status().landed_state, LandedState::OnGround, "disarmed counts as landed");
+    assert_eq!(f.cmd(AutopilotCommand::Arm { force: true }), CommandOutcome::Accepted);
+    assert_eq!(f.ap.home_ned(), home, "home stays where the flight started");
+    f.run(3.0);
+    assert!(f.status().armed && f.alt() > 2.0, "flies on: {} m", f.alt());
+    // Landing and arming again on the ground does set home there.
+    f.ap.home_ned = Vector3::new(5.0, 5.0, 0.0);
+    assert_eq!(f.cmd(AutopilotCommand::Land), CommandOutcome::Accepted);
+    f.run_until(30.0, |f| !f.status().armed).expect("lands and disarms");
+    f.step();
+    assert_eq!(f.cmd(AutopilotCommand::Arm { force: false }), CommandOutcome::Accepted);
+    assert!((f.ap.home_ned() - f.state().pos_ned).norm() < 1e-9);
 }
 
 #[test]

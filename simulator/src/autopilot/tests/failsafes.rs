@@ -123,15 +123,115 @@ fn the_most_severe_failsafe_wins() {
 
 #[test]
 fn both_at_once_the_more_severe_applies() {
+    // Offboard loss and a critical battery (Return) become active in the same step; the
+    // loss is milder (Hold) in one case and more severe (Land) in the other.
+    for (obl_act, want, want_mode) in
+        [(0, FailsafeAction::Rtl, Px4Mode::AutoRtl), (4, FailsafeAction::Land, Px4Mode::AutoLand)]
+    {
+        let mut p = ParamTable::px4_defaults();
+        p.set("COM_LOW_BAT_ACT", ParamValue::I32(3)).unwrap();
+        p.set("COM_OBL_RC_ACT", ParamValue::I32(obl_act)).unwrap();
+        p.set("RTL_RETURN_ALT", ParamValue::F32(4.0)).unwrap();
+        let mut f = Flight::with_params(p);
+        lose_offboard(&mut f);
+        let loss_t = f.ap.params().f(Param::COM_OF_LOSS_T);
+        while !f.ap.offboard.lost(f.t(), loss_t) {
+            f.step();
+        }
+        // The next update is the first to see the loss; the battery turns critical with it.
+        assert_eq!(f.status().mode, Px4Mode::Offboard);
+        assert_eq!(f.status().failsafe, None);
+        f.ap.set_battery_remaining(0.06);
+        f.step();
+        assert_eq!(f.status().failsafe, Some(want), "COM_OBL_RC_ACT {obl_act}");
+        assert_eq!(f.status().mode, want_mode, "COM_OBL_RC_ACT {obl_act}");
+        assert_eq!(f.status().mav_state(), 5);
+        // And it stays so (the milder one does not take over afterwards).
+        f.run(1.0);
+        assert_eq!(f.status().failsafe, Some(want), "COM_OBL_RC_ACT {obl_act}");
+        assert_eq!(f.status().mode, want_mode, "COM_OBL_RC_ACT {obl_act}");
+    }
+}
+
+#[test]
+fn the_user_can_take_over_a_battery_failsafe_until_the_battery_gets_worse() {
     let mut p = ParamTable::px4_defaults();
     p.set("COM_LOW_BAT_ACT", ParamValue::I32(3)).unwrap();
     p.set("RTL_RETURN_ALT", ParamValue::F32(4.0)).unwrap();
     let mut f = Flight::with_params(p);
-    lose_offboard(&mut f);
-    // Offboard loss (Hold) and a critical battery (Return) in the same step.
+    f.airborne();
     f.ap.set_battery_remaining(0.06);
-    f.run(1.5);
+    f.run(0.1);
+    assert_eq!(f.status().mode, Px4Mode::AutoRtl, "critical battery: Return");
     assert_eq!(f.status().failsafe, Some(FailsafeAction::Rtl));
-    assert_eq!(f.status().mode, Px4Mode::AutoRtl);
-    assert_eq!(f.status().mav_state(), 5);
+    // The user takes over: the mode sticks while the battery stays critical.
+    assert_eq!(f.cmd(AutopilotCommand::SetMode(Px4Mode::AutoLoiter)), CommandOutcome::Accepted);
+    let t0 = f.t();
+    while f.t() - t0 < 3.0 {
+        f.step();
+        assert_eq!(f.status().mode, Px4Mode::AutoLoiter, "taken back at {:.3} s", f.t() - t0);
+    }
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Warn), "still reported");
+    // Emergency level: the failsafe comes back, with its own action.
+    f.ap.set_battery_remaining(0.01);
+    f.run(0.1);
+    assert_eq!(f.status().mode, Px4Mode::AutoLand, "emergency battery: Land");
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Land));
+    // Taken over again, it stays taken over (no worse level left).
+    assert_eq!(f.cmd(AutopilotCommand::SetMode(Px4Mode::AutoLoiter)), CommandOutcome::Accepted);
+    f.run(2.0);
+    assert_eq!(f.status().mode, Px4Mode::AutoLoiter);
+    // A new flight starts afresh: arming again in the air re-arms the battery failsafe.
+    assert_eq!(f.cmd(AutopilotCommand::Disarm { force: true }), CommandOutcome::Accepted);
+    assert_eq!(f.cmd(AutopilotCommand::Arm { force: true }), CommandOutcome::Accepted);
+    f.run(0.1);
+    assert_eq!(f.status().mode, Px4Mode::AutoLand);
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Land));
+}
+
+#[test]
+fn a_mode_switch_after_offboard_loss_is_kept() {
+    let mut p = ParamTable::px4_defaults();
+    p.set("COM_OBL_RC_ACT", ParamValue::I32(4)).unwrap();
+    let mut f = Flight::with_params(p);
+    lose_offboard(&mut f);
+    f.run(1.5);
+    assert_eq!(f.status().mode, Px4Mode::AutoLand);
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Land));
+    assert_eq!(f.cmd(AutopilotCommand::SetMode(Px4Mode::AutoLoiter)), CommandOutcome::Accepted);
+    let z = f.alt();
+    f.run(3.0);
+    assert_eq!(f.status().mode, Px4Mode::AutoLoiter);
+    assert_eq!(f.status().failsafe, None);
+    assert!((f.alt() - z).abs() < 0.3, "holds: {} -> {}", z, f.alt());
+}
+
+#[test]
+fn flight_termination_is_latched() {
+    let mut p = ParamTable::px4_defaults();
+    p.set("COM_OBL_RC_ACT", ParamValue::I32(6)).unwrap();
+    let mut f = Flight::with_params(p);
+    lose_offboard(&mut f);
+    f.run(1.5);
+    assert!(!f.status().armed);
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Terminate));
+    assert_eq!(f.status().mav_state(), 7, "MAV_STATE_FLIGHT_TERMINATION");
+    for cmd in [
+        AutopilotCommand::Arm { force: true },
+        AutopilotCommand::Arm { force: false },
+        AutopilotCommand::SetMode(Px4Mode::AutoLoiter),
+        AutopilotCommand::Takeoff { altitude_m: None },
+        AutopilotCommand::Land,
+    ] {
+        assert!(matches!(f.cmd(cmd), CommandOutcome::Denied(_)), "{cmd:?}");
+    }
+    f.stream(vel_sp([0.0; 3]));
+    f.run(5.0);
+    assert!(matches!(f.cmd(AutopilotCommand::SetMode(Px4Mode::Offboard)), CommandOutcome::Denied(_)));
+    let s = f.status();
+    assert!(!s.armed && !s.prearm_ok);
+    assert_eq!(s.prearm_failure, Some(PrearmFailure::FlightTerminated));
+    assert_eq!((s.failsafe, s.mav_state()), (Some(FailsafeAction::Terminate), 7));
+    assert!(f.state().on_ground && f.state().rotor_speed_rad_s.iter().all(|w| *w < 1.0), "motors off");
+    assert_eq!(f.cmd(AutopilotCommand::Disarm { force: false }), CommandOutcome::Accepted);
 }
