@@ -11,6 +11,18 @@ fn lose_offboard(f: &mut Flight) -> f64 {
     f.t()
 }
 
+/// With COM_OBL_RC_ACT = 4 (land): offboard lost and the landing failsafe acting.
+fn landing_after_offboard_loss() -> Flight {
+    let mut p = ParamTable::px4_defaults();
+    p.set("COM_OBL_RC_ACT", ParamValue::I32(4)).unwrap();
+    let mut f = Flight::with_params(p);
+    lose_offboard(&mut f);
+    f.run(1.5);
+    assert_eq!(f.status().mode, Px4Mode::AutoLand);
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Land));
+    f
+}
+
 #[test]
 fn setpoint_loss_switches_to_hold_after_com_of_loss_t_and_keeps_altitude() {
     let mut f = Flight::new();
@@ -54,13 +66,7 @@ fn loss_timeout_follows_the_parameter() {
 
 #[test]
 fn com_obl_rc_act_land_lands_and_disarms() {
-    let mut p = ParamTable::px4_defaults();
-    p.set("COM_OBL_RC_ACT", ParamValue::I32(4)).unwrap();
-    let mut f = Flight::with_params(p);
-    lose_offboard(&mut f);
-    f.run(1.5);
-    assert_eq!(f.status().mode, Px4Mode::AutoLand);
-    assert_eq!(f.status().failsafe, Some(FailsafeAction::Land));
+    let mut f = landing_after_offboard_loss();
     f.run_until(20.0, |f| !f.status().armed).expect("lands and disarms");
     assert!(f.state().on_ground);
 }
@@ -191,13 +197,7 @@ fn the_user_can_take_over_a_battery_failsafe_until_the_battery_gets_worse() {
 
 #[test]
 fn a_mode_switch_after_offboard_loss_is_kept() {
-    let mut p = ParamTable::px4_defaults();
-    p.set("COM_OBL_RC_ACT", ParamValue::I32(4)).unwrap();
-    let mut f = Flight::with_params(p);
-    lose_offboard(&mut f);
-    f.run(1.5);
-    assert_eq!(f.status().mode, Px4Mode::AutoLand);
-    assert_eq!(f.status().failsafe, Some(FailsafeAction::Land));
+    let mut f = landing_after_offboard_loss();
     assert_eq!(f.cmd(AutopilotCommand::SetMode(Px4Mode::AutoLoiter)), CommandOutcome::Accepted);
     let z = f.alt();
     f.run(3.0);
