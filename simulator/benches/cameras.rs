@@ -4,7 +4,7 @@
 //! hovering in offboard mode; then the same while flying forward at 1 m/s (the whole
 //! background moves, so every DVS sample is a full render). "Hovering" is a velocity-hold
 //! of zero that is still settling after the switch to offboard: the vehicle sinks by a few
-//! mm/s (5–6 mm/s during the default 1 s, 2 mm/s two seconds later), which is what
+//! mm/s (~3 mm/s during the default 1 s, 1.5 mm/s two seconds later), which is what
 //! re-renders background rows (`background rows re-rendered` in the table): the floor below
 //! the camera first, and every row whose nearest surface is the far wall 6 m ahead at once.
 //!

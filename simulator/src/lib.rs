@@ -34,7 +34,8 @@
 //! |---|---|---|
 //! | `physics` | vehicle steps (rigid body, 4 rotors, motor electrics, battery) | 517 k steps/s |
 //! | `autopilot` | one cascaded-control update | 1.65 M updates/s |
-//! | `sim` | whole headless step (autopilot, physics, world, scoring), offboard flight | 375 k steps/s, real-time factor ≈ 375 at 1 kHz |
+//! | `sim` | whole headless step (autopilot, physics, world, scoring), offboard flight | 435 k steps/s; a whole gate flight: real-time factor ≈ 466 at 1 kHz |
+//! | `sim` `world_scoring` | world and scoring alone (contact and clearance swept over each step) | 1.98 M steps/s (5 M when only the step ends were checked) |
 //! | `neuronav-sim run --clock afap` | the same with both MAVLink links streaming | real-time factor ≈ 168 |
 //! | `cameras` | physics + DVS + depth, see [`camera`] | see [`camera`] |
 

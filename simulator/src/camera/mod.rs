@@ -31,7 +31,13 @@
 //!
 //! The machine is shared and has slow phases: run one after the other rather than paired,
 //! the same builds ranged over 7.6–10.9× (davis346 hover) and 0.62–0.92× (hd1280 hover)
-//! within a few minutes. The targets of ≥ 20× at 346×260 and ≥ 1× at 1280×720 are not met.
+//! within a few minutes. Rechecked with the current position controller (the hover sinks by
+//! ~3 mm/s instead of 5–6, so fewer background rows are re-rendered): paired against the
+//! version before it, new/old 1.01 at 1280×720 hover (0.98–1.23, 10 pairs) and 1.01 at
+//! 346×260 hover (1.00–1.10, 6 pairs); over those runs and three alone, hd1280 hover gave
+//! 0.84–1.12× (median 0.95×, 13 runs) and davis346 hover 7.8–12.0× (median 11.2×, 6 runs).
+//! So ≥ 1× at 1280×720 is reached in some runs but not at the median, and ≥ 20× at 346×260
+//! is not met.
 //! How the renders are spaced and what that costs in event fidelity:
 //! - A gate's silhouette is timed within a sample ([`render::edge_timing`]), so renders may be
 //!   up to 4 px of gate motion apart, but no more than 0.1 of the tube's apparent width,
@@ -41,9 +47,11 @@
 //!   allows only 1.2 px, so the tube sets the render rate there.
 //! - The background cache is kept row by row ([`render::bg_cache`]): a row is re-rendered
 //!   once the camera has moved it by 0.05 px. In the hover (the velocity hold still
-//!   settling, sinking by 5–6 mm/s) that is the floor below the camera now and then and,
-//!   every ~60 ms, every row whose nearest surface is the far wall: at 1280×720 9 900 rows
-//!   per second (24 300 at 0.02 px), and the DVS visits 132 k pixels per sample (167 k).
+//!   settling, sinking by ~3 mm/s) that is the floor below the camera now and then and,
+//!   every ~100 ms, every row whose nearest surface is the far wall: at 1280×720 5 300 rows
+//!   per second, and the DVS visits 120 k pixels per sample. (With the earlier position
+//!   controller the hover sank by 5–6 mm/s: 9 900 rows per second and 132 k visits, and
+//!   24 300 and 167 k at a 0.02 px tolerance.)
 //!   In slow motion the background's events are late by at most that tolerance of motion,
 //!   well under what sampling at 1 px of motion does to a fast-moving background (measured,
 //!   [`render::bg_cache`]).

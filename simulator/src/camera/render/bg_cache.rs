@@ -34,7 +34,8 @@
 //! a few mm/s) every row whose nearest surface is the far wall 6 m ahead goes stale at the
 //! same moment, and at 1280×720 the background rows re-rendered per simulated second went
 //! from 24 300 at δ = 0.02 px to 9 900, the DVS's pixel visits per sample from 167 k to
-//! 132 k.
+//! 132 k (measured while the hover sank by 5–6 mm/s; it now sinks by ~3 mm/s, and at
+//! δ = 0.05 px the figures are 5 300 rows per second and 120 k visits).
 
 use nalgebra::{UnitQuaternion, Vector3};
 
