@@ -1,7 +1,8 @@
 //! Multicopter land detector in the manner of PX4's: ground contact → maybe landed →
 //! landed, each stage held for a third of `LNDMC_TRIG_TIME`. Ground contact needs low
 //! thrust, no vertical or horizontal movement and (until maybe-landed) a commanded descent
-//! of at least 90 % of `MPC_LAND_SPEED`; a descent setpoint alone never counts.
+//! of more than 1.1·`LNDMC_Z_VEL_MAX` (0.275 m/s by default; `LNDMC_Z_VEL_MAX` held at or
+//! below 0.8·`MPC_LAND_SPEED`); a descent setpoint alone never counts.
 //!
 //! It only uses what a real flight controller knows: the (here exact) velocity and body
 //! rates, the collective thrust it commanded and whether it is trying to descend. It never
@@ -110,12 +111,17 @@ impl LandDetector {
             return;
         }
         let stage_s = params.f(Param::LNDMC_TRIG_TIME) / 3.0;
-        let land_speed = params.f(Param::MPC_LAND_SPEED).max(0.1);
-        // A descent is "commanded" from 90 % of the landing speed on; "no vertical movement"
-        // is below half of that (at most LNDMC_Z_VEL_MAX).
-        let descend_threshold = 0.9 * land_speed;
-        let max_climb_rate = (0.5 * descend_threshold).min(params.f(Param::LNDMC_Z_VEL_MAX));
-        let vertical_movement = state.vel_ned.z.abs() > max_climb_rate;
+        // As PX4's multicopter detector: "no vertical movement" is below LNDMC_Z_VEL_MAX
+        // (2.5 times that once maybe landed, where the estimate is noisier), and a descent
+        // is "commanded" from 1.1 times it on, so that the vehicle following the command
+        // is moving, not in contact. Any descent above 1.1·LNDMC_Z_VEL_MAX lands; like
+        // PX4, LNDMC_Z_VEL_MAX is held below the landing speed (at 0.8 of it), so that Land
+        // mode lands whatever MPC_LAND_SPEED is.
+        let land_speed = params.f(Param::MPC_LAND_SPEED);
+        let z_vel_max = params.f(Param::LNDMC_Z_VEL_MAX).min(0.8 * land_speed);
+        let descend_threshold = 1.1 * z_vel_max;
+        let z_vel_limit = if self.maybe_landed.on { 2.5 * z_vel_max } else { z_vel_max };
+        let vertical_movement = state.vel_ned.z.abs() > z_vel_limit;
         let horizontal_movement = state.vel_ned.xy().norm() > params.f(Param::LNDMC_XY_VEL_MAX);
         let rotating = state.omega_frd.norm() > params.f(Param::LNDMC_ROT_MAX).to_radians();
         let low_thrust =

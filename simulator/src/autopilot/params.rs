@@ -138,7 +138,7 @@ params! {
     MC_PITCHRATE_MAX: F32 = 220.0, [0.0, 1800.0], "deg/s", "Maximum pitch rate";
     MC_YAWRATE_MAX: F32 = 200.0, [0.0, 1800.0], "deg/s", "Maximum yaw rate";
     // Land detector.
-    LNDMC_Z_VEL_MAX: F32 = 0.5, [0.1, 10.0], "m/s", "Vertical speed below which the vehicle may be landed";
+    LNDMC_Z_VEL_MAX: F32 = 0.25, [0.1, 10.0], "m/s", "Vertical speed below which the vehicle may be landed (a descent from 1.1 times it on is a commanded one)";
     LNDMC_XY_VEL_MAX: F32 = 1.5, [0.1, 10.0], "m/s", "Horizontal speed below which the vehicle may be landed";
     LNDMC_ROT_MAX: F32 = 20.0, [5.0, 360.0], "deg/s", "Rotation rate below which the vehicle may be landed";
     LNDMC_TRIG_TIME: F32 = 1.0, [0.1, 10.0], "s", "Time the landed conditions must hold";
