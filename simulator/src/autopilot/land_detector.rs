@@ -1,7 +1,7 @@
 //! Multicopter land detector in the manner of PX4's: ground contact → maybe landed →
 //! landed, each stage held for a third of `LNDMC_TRIG_TIME`. Ground contact needs low
 //! thrust, no vertical or horizontal movement and (until maybe-landed) a commanded descent
-//! of more than 1.1·`LNDMC_Z_VEL_MAX` (0.275 m/s by default; `LNDMC_Z_VEL_MAX` held at or
+//! of at least 1.1·`LNDMC_Z_VEL_MAX` (0.275 m/s by default; `LNDMC_Z_VEL_MAX` held at or
 //! below 0.8·`MPC_LAND_SPEED`); a descent setpoint alone never counts.
 //!
 //! It only uses what a real flight controller knows: the (here exact) velocity and body
