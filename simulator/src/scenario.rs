@@ -245,6 +245,17 @@ impl Scenario {
         {
             return Err(invalid("vehicle.start_east_m", "puts the vehicle in a room wall"));
         }
+        if let Some(room) = &self.room
+            && room.beyond_last_gate_m <= v.bounding_radius_m
+        {
+            return Err(invalid(
+                "room.beyond_last_gate_m",
+                format!(
+                    "{} m leaves the vehicle (bounding radius {} m) no way through the last gate's plane",
+                    room.beyond_last_gate_m, v.bounding_radius_m
+                ),
+            ));
+        }
         self.check_start_clear()?;
         self.world_config().check_gate_spacing(2.0 * v.bounding_radius_m)?;
         for (name, value) in &self.autopilot {

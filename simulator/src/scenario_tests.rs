@@ -95,6 +95,16 @@ fn errors_name_the_field() {
             "name = \"x\"\nseed = 1\n[[gates]]\ndepth_m = 4.0\n[room]\nbeyond_last_gate_m = 0.01\n",
             "room.beyond_last_gate_m",
         ),
+        // The tube clear of the north wall, but the 0.2 m sphere cannot reach the plane.
+        (
+            "name = \"x\"\nseed = 1\n[[gates]]\ndepth_m = 4.0\n[room]\nbeyond_last_gate_m = 0.06\n",
+            "room.beyond_last_gate_m",
+        ),
+        // A bounce of 0.1 µm: millions of turns per step.
+        (
+            "name = \"x\"\nseed = 1\n[[gates]]\ndepth_m = 4.0\nspeed_m_s = 30.0\nhalf_range_m = 1e-7\n",
+            "gates[0].half_range_m",
+        ),
         // Two rings 0.3 m apart sweeping the same space: no room for the 0.4 m vehicle between.
         ("name = \"x\"\nseed = 1\n[[gates]]\ndepth_m = 4.0\n[[gates]]\ndepth_m = 4.3\n", "gates[1].depth_m"),
     ];

@@ -50,6 +50,10 @@ fn default_center_height() -> f64 {
     1.5
 }
 
+/// Shortest bounce a moving gate may have, m: each turn is a piece of the scorer's sweep,
+/// so a bounce of micrometres at 30 m/s would be millions of pieces per step.
+pub const MIN_HALF_RANGE_M: f64 = 0.01;
+
 /// One gate as written in a scenario file (`[[gates]]`).
 ///
 /// Size convention: the "ring about 1.7 m across" of the scenario is the diameter of the
@@ -124,8 +128,15 @@ impl GateConfig {
         if !(0.0..=30.0).contains(&self.speed_m_s) {
             return Err(bad("speed_m_s", format!("must be within 0..=30 m/s, got {}", self.speed_m_s)));
         }
-        if !(0.0..=50.0).contains(&self.half_range_m) {
-            return Err(bad("half_range_m", format!("must be within 0..=50 m, got {}", self.half_range_m)));
+        if !(self.half_range_m == 0.0 || (MIN_HALF_RANGE_M..=50.0).contains(&self.half_range_m)) {
+            return Err(bad(
+                "half_range_m",
+                format!(
+                    "must be 0 (a still gate) or within {MIN_HALF_RANGE_M}..=50 m, got {} (a shorter bounce \
+                     turns the gate thousands of times per step)",
+                    self.half_range_m
+                ),
+            ));
         }
         if self.phase_m.abs() > self.half_range_m {
             return Err(bad(
@@ -414,6 +425,13 @@ mod tests {
         let mut g = GateConfig::at_depth(4.0);
         g.center_height_m = 0.5;
         assert!(g.validate(0).unwrap_err().to_string().contains("center_height_m"));
+        let mut g = GateConfig { speed_m_s: 30.0, phase_m: 0.0, ..GateConfig::at_depth(4.0) };
+        g.half_range_m = 1e-7;
+        assert!(g.validate(0).unwrap_err().to_string().contains("half_range_m"));
+        g.half_range_m = 0.0;
+        g.validate(0).expect("no bounce: a still gate");
+        g.half_range_m = MIN_HALF_RANGE_M;
+        g.validate(0).expect("the shortest bounce");
     }
 
     proptest! {

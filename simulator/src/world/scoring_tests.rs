@@ -222,6 +222,20 @@ fn a_wall_corner_clipped_between_steps_is_contact() {
 }
 
 #[test]
+fn the_first_collision_is_the_earliest_of_a_step() {
+    // In one 20 ms step the sphere meets a wall (at 0.0213 s) before the tube (0.0388 s);
+    // gates are booked before walls, and the earlier contact must still be the first.
+    let block = WallConfig { min_ned: [3.80, 0.3, -1.6], max_ned: [3.85, 0.5, -1.4], texture_seed: None };
+    let cfg = WorldConfig { gates: vec![static_gate(4.0)], room: None, walls: vec![block], texture_seed: 1 };
+    let mut w = World::new(&cfg).unwrap();
+    let traj = |t: f64| (Vector3::new(3.32 + 15.0 * t, 0.62, -1.5), Vector3::new(15.0, 0.0, 0.0), false);
+    let s = fly_steps(&mut w, &ScoringConfig::default(), LONG_DT, 0.06, traj);
+    let c = s.collision.expect("contacts");
+    assert_eq!(c.kind, CollisionKind::Wall { index: 0 }, "{s:?}");
+    assert!(s.collision_count >= 2 && c.t_s < 0.03, "{c:?}");
+}
+
+#[test]
 fn passing_does_not_wait_for_the_segment() {
     // A manual segment that is never started: the gate is still passed, with no segment.
     let mut w = world(vec![static_gate(4.0)], false);

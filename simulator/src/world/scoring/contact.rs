@@ -21,7 +21,8 @@ impl ContactLog {
     pub(super) fn record(&mut self, t_s: f64, kind: CollisionKind, pos_ned: Vector3<f64>, speed_m_s: f64) {
         self.count += 1;
         self.touch(t_s);
-        if self.first.is_none() {
+        // The earliest, whatever order a step's contacts are booked in.
+        if self.first.is_none_or(|f| t_s < f.t_s) {
             let p = pos_ned;
             self.first = Some(Collision { t_s, kind, pos_ned_m: [p.x, p.y, p.z], speed_m_s });
         }
