@@ -28,6 +28,9 @@ pub enum AutopilotCommand {
     ReturnToLaunch,
     /// `MAV_CMD_DO_SET_MODE` / `SET_MODE`.
     SetMode(Px4Mode),
+    /// `MAV_CMD_DO_FLIGHTTERMINATION`: p1 > 0.5 terminates the flight (motors off, latched);
+    /// p1 ≤ 0.5 clears a termination, as PX4.
+    FlightTermination { terminate: bool },
 }
 
 /// The answer to a command; maps to `MAV_RESULT`.
@@ -82,7 +85,8 @@ pub enum PrearmFailure {
     NoOffboardSignal,
     /// Battery below `BAT_CRIT_THR`.
     BatteryLow,
-    /// Flight termination happened; only a restart clears it.
+    /// Flight termination happened; a restart or `MAV_CMD_DO_FLIGHTTERMINATION` p1 = 0
+    /// clears it.
     FlightTerminated,
 }
 
@@ -96,7 +100,9 @@ impl PrearmFailure {
             PrearmFailure::ModeNotArmable => "Arming denied: not possible in this flight mode",
             PrearmFailure::NoOffboardSignal => "Arming denied: no offboard setpoint stream",
             PrearmFailure::BatteryLow => "Preflight Fail: battery level below critical",
-            PrearmFailure::FlightTerminated => "Flight terminated: restart the autopilot to fly again",
+            PrearmFailure::FlightTerminated => {
+                "Flight terminated: clear it (DO_FLIGHTTERMINATION 0) or restart to fly again"
+            }
         }
     }
 }

@@ -75,7 +75,7 @@ pub struct Autopilot {
     /// because the vehicle is disarmed): arming again must not move home.
     disarmed_in_air: bool,
     /// Flight termination happened: motors stay off and commands are refused until the
-    /// autopilot is restarted (MAV_CMD_DO_FLIGHTTERMINATION's "until power-cycled").
+    /// autopilot is restarted or `MAV_CMD_DO_FLIGHTTERMINATION` p1 = 0 clears it (as PX4).
     terminated: bool,
     /// Altitude of the last takeoff command, kept for a Takeoff armed later.
     takeoff_alt_m: Option<f64>,
@@ -194,6 +194,10 @@ impl Autopilot {
     }
 
     fn command(&mut self, t_s: f64, state: &VehicleState, cmd: AutopilotCommand) -> CommandOutcome {
+        // Termination commands are obeyed even while terminated (they are how it is cleared).
+        if let AutopilotCommand::FlightTermination { terminate } = cmd {
+            return self.flight_termination(t_s, terminate);
+        }
         if self.terminated {
             return match cmd {
                 AutopilotCommand::Disarm { .. } => CommandOutcome::Accepted,
@@ -201,6 +205,7 @@ impl Autopilot {
             };
         }
         match cmd {
+            AutopilotCommand::FlightTermination { terminate } => self.flight_termination(t_s, terminate),
             AutopilotCommand::Arm { force } => {
                 if self.arming.armed() {
                     return CommandOutcome::Accepted;
@@ -244,6 +249,26 @@ impl Autopilot {
 
     /// A user mode change: checked, clears any failsafe (the user takes over; a battery
     /// failsafe comes back only if the battery gets worse, offboard loss only in OFFBOARD).
+    /// `MAV_CMD_DO_FLIGHTTERMINATION`: terminate, or clear a termination.
+    fn flight_termination(&mut self, t_s: f64, terminate: bool) -> CommandOutcome {
+        if terminate {
+            tracing::warn!(t_s, "flight termination commanded");
+            self.terminate();
+        } else if self.terminated {
+            tracing::info!(t_s, "flight termination cleared");
+            self.terminated = false;
+            self.failsafe = None;
+        }
+        CommandOutcome::Accepted
+    }
+
+    /// Motors off until cleared or restarted (reported as the Terminate failsafe).
+    fn terminate(&mut self) {
+        self.terminated = true;
+        self.failsafe = Some(FailsafeAction::Terminate);
+        self.disarm();
+    }
+
     fn select_mode(&mut self, t_s: f64, state: &VehicleState, mode: Px4Mode) -> CommandOutcome {
         if let Err(refusal) = commander::mode_selectable(mode, self.offboard.established(t_s)) {
             return refusal;
@@ -399,10 +424,7 @@ impl Autopilot {
         match action {
             FailsafeAction::Warn => {}
             FailsafeAction::Disarm => self.disarm(),
-            FailsafeAction::Terminate => {
-                self.terminated = true;
-                self.disarm();
-            }
+            FailsafeAction::Terminate => self.terminate(),
             FailsafeAction::Hold | FailsafeAction::Rtl | FailsafeAction::Land => {
                 if let Some(mode) = action.mode() {
                     self.enter_mode(mode, state);

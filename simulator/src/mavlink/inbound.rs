@@ -99,6 +99,9 @@ pub fn plan_command(req: &CommandRequest, home_alt_amsl_m: f64) -> CommandPlan {
         }
         MavCmd::MAV_CMD_NAV_LAND => CommandPlan::Autopilot(AutopilotCommand::Land),
         MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => CommandPlan::Autopilot(AutopilotCommand::ReturnToLaunch),
+        MavCmd::MAV_CMD_DO_FLIGHTTERMINATION if p[0].is_finite() => {
+            CommandPlan::Autopilot(AutopilotCommand::FlightTermination { terminate: p[0] > 0.5 })
+        }
         MavCmd::MAV_CMD_DO_SET_MODE => match mode_from_do_set_mode(p[0], p[1], p[2]) {
             Some(mode) => CommandPlan::Autopilot(AutopilotCommand::SetMode(mode)),
             None => CommandPlan::Refuse(MavResult::MAV_RESULT_DENIED),

@@ -131,6 +131,9 @@ fn commands_map_like_px4_with_nan_and_zero_params() {
         CommandPlan::Autopilot(A::Takeoff { altitude_m: Some(10.0) })
     );
     assert_eq!(plan(MavCmd::MAV_CMD_NAV_LAND, nan), CommandPlan::Autopilot(A::Land));
+    let term = |p1| plan(MavCmd::MAV_CMD_DO_FLIGHTTERMINATION, [p1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    assert_eq!(term(1.0), CommandPlan::Autopilot(A::FlightTermination { terminate: true }));
+    assert_eq!(term(0.0), CommandPlan::Autopilot(A::FlightTermination { terminate: false }));
     assert_eq!(plan(MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, nan), CommandPlan::Autopilot(A::ReturnToLaunch));
     // MAVSDK offboard.start() and stop(); pymavlink set_mode('OFFBOARD').
     let mode =

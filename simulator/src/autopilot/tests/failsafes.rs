@@ -234,4 +234,23 @@ fn flight_termination_is_latched() {
     assert_eq!((s.failsafe, s.mav_state()), (Some(FailsafeAction::Terminate), 7));
     assert!(f.state().on_ground && f.state().rotor_speed_rad_s.iter().all(|w| *w < 1.0), "motors off");
     assert_eq!(f.cmd(AutopilotCommand::Disarm { force: false }), CommandOutcome::Accepted);
+    // DO_FLIGHTTERMINATION 0 clears it, as PX4: the vehicle may fly again.
+    let clear = AutopilotCommand::FlightTermination { terminate: false };
+    assert_eq!(f.cmd(clear), CommandOutcome::Accepted);
+    f.run(0.1);
+    let s = f.status();
+    assert_eq!((s.failsafe, s.mav_state(), s.prearm_failure), (None, 3, None), "standby: {s:?}");
+    assert_eq!(f.cmd(AutopilotCommand::SetMode(Px4Mode::AutoLoiter)), CommandOutcome::Accepted);
+    assert_eq!(f.cmd(AutopilotCommand::Arm { force: false }), CommandOutcome::Accepted);
+}
+
+#[test]
+fn flight_termination_can_be_commanded_in_the_air() {
+    let mut f = Flight::new();
+    f.airborne();
+    assert_eq!(f.cmd(AutopilotCommand::FlightTermination { terminate: true }), CommandOutcome::Accepted);
+    assert!(!f.status().armed);
+    assert_eq!((f.status().failsafe, f.status().mav_state()), (Some(FailsafeAction::Terminate), 7));
+    assert!(matches!(f.cmd(AutopilotCommand::Arm { force: true }), CommandOutcome::Denied(_)));
+    f.run_until(10.0, |f| f.state().on_ground).expect("falls");
 }
