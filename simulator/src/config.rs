@@ -13,8 +13,8 @@
 //! | `mavlink.streams.*_hz` | see [`StreamRates`] | stream rates in simulated time, 0 disables |
 //! | `home.lat_deg` / `lon_deg` / `alt_amsl_m` | `47.397742` / `8.545594` / `488.0` | geodetic origin of local NED |
 //! | `clock.mode` | `"realtime"` | `"realtime"`, `"accelerated:N"` or `"afap"` |
-//! | `clock.tick_ms` | `2` | wall period of the paced loop |
-//! | `clock.max_lag_s` | `0.25` | lag after which the paced clock stops catching up |
+//! | `clock.tick_ms` | `2` | wall period of the paced loop, 0.1..=100 (tokio's timers count whole ms, so below 1 it acts as ~1 ms) |
+//! | `clock.max_lag_s` | `0.25` | lag behind the pace, in wall seconds, after which the paced clock stops catching up |
 //! | `clock.afap_batch_steps` | `100` | steps between I/O turns in as-fast-as-possible mode |
 //! | `log.counters_interval_s` | `10.0` | wall period of the traffic/counter log line, 0 = never |
 //! | `zenoh` | absent | sensor publishing over Zenoh; absent = off (see `zenoh_pub::config`) |

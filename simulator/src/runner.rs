@@ -8,7 +8,8 @@
 //! the loop never waits on a peer; it sleeps only between paced ticks. A turn stops taking
 //! steps after [`MAX_TURN`] of wall time, so input and the shutdown signal are served at
 //! least that often even when the machine cannot keep the requested pace (the steps left
-//! are taken in the next turns; the pacer counts a slip if it falls too far behind). This is a shell:
+//! are taken in the next turns, which follow at once, without a tick's sleep; the pacer
+//! counts a slip if it falls too far behind). This is a shell:
 //! physics and flight logic stay in `sim`, `autopilot` and `vehicle`.
 
 use std::future::Future;
@@ -53,7 +54,8 @@ pub struct RunSummary {
     pub gcs: LinkCounters,
     pub api: LinkCounters,
     pub handler: HandlerCounters,
-    /// Electrical energy drawn by the motors over the run, J.
+    /// Electrical energy drawn by the motors since the simulation was built, J (the run's,
+    /// for a [`Sim`] that had not been stepped before).
     pub energy_j: f64,
 }
 
@@ -130,12 +132,17 @@ impl std::fmt::Debug for Runner {
 impl Runner {
     /// Binds both links (port 0 picks free ports; see [`Runner::gcs_addr`]).
     pub async fn bind(
-        sim: Sim,
+        mut sim: Sim,
         cfg: &RunConfig,
         observers: Vec<Box<dyn StepObserver>>,
     ) -> anyhow::Result<Runner> {
         cfg.validate()?;
         let m = &cfg.mavlink;
+        // MAV_SYS_ID reports the identity the links use (it is set in the run config).
+        let sys_id = ParamValue::I32(i32::from(m.system_id));
+        if let Err(e) = sim.autopilot_mut().params_mut().set("MAV_SYS_ID", sys_id) {
+            tracing::warn!(error = %e, "MAV_SYS_ID cannot show the configured system id");
+        }
         let ids = (m.system_id, m.component_id);
         let uid = 0x4E56_0000_0000_0000 | sim.scenario().seed;
         let gcs = Link::bind("gcs", m.gcs.bind, m.gcs.remote, &[m.api.remote], &m.streams, ids, uid)
@@ -179,8 +186,10 @@ impl Runner {
             let wall_s = start.elapsed().as_secs_f64();
             let due = pacer.steps_due(wall_s, self.sim.time_s(), self.sim.dt_s());
             let turn_start = Instant::now();
+            let mut steps_left = false;
             for k in 0..due {
                 if k > 0 && turn_start.elapsed() >= MAX_TURN {
+                    steps_left = true;
                     break;
                 }
                 self.sim.step();
@@ -207,16 +216,18 @@ impl Runner {
                     _ = tokio::task::yield_now() => {}
                 }
             } else {
-                let now = Instant::now();
-                if next_tick <= now {
-                    next_tick = now + tick;
+                match after_turn(steps_left, &mut next_tick, Instant::now(), tick) {
+                    AfterTurn::Yield => tokio::select! {
+                        biased;
+                        _ = &mut shutdown => break,
+                        _ = tokio::task::yield_now() => {}
+                    },
+                    AfterTurn::SleepUntil(t) => tokio::select! {
+                        biased;
+                        _ = &mut shutdown => break,
+                        _ = tokio::time::sleep_until(t) => {}
+                    },
                 }
-                tokio::select! {
-                    biased;
-                    _ = &mut shutdown => break,
-                    _ = tokio::time::sleep_until(next_tick) => {}
-                }
-                next_tick += tick;
             }
         }
         let wall_time_s = start.elapsed().as_secs_f64();
@@ -262,6 +273,33 @@ impl Runner {
             "mavlink counters"
         );
     }
+}
+
+/// How a paced loop waits after a turn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum AfterTurn {
+    /// Steps are still due (the turn hit [`MAX_TURN`]): serve other tasks, then go on at once.
+    Yield,
+    /// Caught up: sleep until the next tick.
+    SleepUntil(Instant),
+}
+
+/// The wait after a paced turn. A turn that stopped at [`MAX_TURN`] with steps left only
+/// yields: sleeping a tick there would cap a machine that can only just keep the pace at
+/// `MAX_TURN / (MAX_TURN + tick)` of its speed (~90 % with 2 ms ticks, which tokio rounds up
+/// to whole ms). Otherwise the loop sleeps until `next_tick` (re-anchored to `now + tick` when
+/// it has passed), and the tick after that is scheduled.
+fn after_turn(steps_left: bool, next_tick: &mut Instant, now: Instant, tick: Duration) -> AfterTurn {
+    if steps_left {
+        *next_tick = now + tick;
+        return AfterTurn::Yield;
+    }
+    if *next_tick <= now {
+        *next_tick = now + tick;
+    }
+    let wake = *next_tick;
+    *next_tick += tick;
+    AfterTurn::SleepUntil(wake)
 }
 
 /// Binds the links and runs until `shutdown` resolves.

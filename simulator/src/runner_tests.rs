@@ -142,3 +142,34 @@ async fn a_pace_the_machine_cannot_keep_still_stops_promptly() {
     assert!(took < Duration::from_secs(1), "stopped {took:?} after the signal");
     assert!(summary.steps > 10, "{summary:?}");
 }
+
+#[test]
+fn a_turn_with_steps_left_yields_and_a_caught_up_one_sleeps_to_the_tick() {
+    let tick = Duration::from_millis(2);
+    let now = Instant::now();
+    // Behind: no sleep, however far the tick is.
+    let mut next = now + Duration::from_secs(1);
+    assert_eq!(after_turn(true, &mut next, now, tick), AfterTurn::Yield);
+    assert_eq!(next, now + tick, "the tick after catching up is a tick from now");
+    // Caught up, tick ahead: sleep to it, then one tick later.
+    let mut next = now + Duration::from_millis(1);
+    assert_eq!(
+        after_turn(false, &mut next, now, tick),
+        AfterTurn::SleepUntil(now + Duration::from_millis(1))
+    );
+    assert_eq!(next, now + Duration::from_millis(3));
+    // Caught up, tick passed (a long turn): re-anchored, no burst of missed ticks.
+    let mut next = now - Duration::from_millis(7);
+    assert_eq!(after_turn(false, &mut next, now, tick), AfterTurn::SleepUntil(now + tick));
+    assert_eq!(next, now + 2 * tick);
+}
+
+#[tokio::test]
+async fn mav_sys_id_reports_the_configured_system_id() {
+    let mut cfg = RunConfig::default();
+    cfg.mavlink.system_id = 7;
+    cfg.mavlink.gcs.bind = "127.0.0.1:0".parse().unwrap();
+    cfg.mavlink.api.bind = "127.0.0.1:0".parse().unwrap();
+    let runner = Runner::bind(sim(), &cfg, Vec::new()).await.unwrap();
+    assert_eq!(runner.sim.autopilot().params().i(crate::autopilot::params::Param::MAV_SYS_ID), 7);
+}

@@ -82,8 +82,8 @@ macro_rules! params {
 
 params! {
     // Identity.
-    MAV_SYS_ID: I32 = 1, [1, 250], "", "MAVLink system id";
-    MAV_TYPE: I32 = 2, [0, 50], "", "MAV_TYPE reported in HEARTBEAT (2 = quadrotor)";
+    MAV_SYS_ID: I32 = 1, [1, 250], "", "MAVLink system id: the run config's mavlink.system_id (set there; setting the parameter changes nothing)";
+    MAV_TYPE: I32 = 2, [2, 2], "", "MAV_TYPE reported in HEARTBEAT: 2, quadrotor (the simulated airframe)";
     SYS_AUTOSTART: I32 = 4001, [0, 9_999_999], "", "Airframe id (4001 = generic quadrotor x)";
     // Commander: arming, disarming, offboard.
     COM_DISARM_LAND: F32 = 2.0, [-1.0, 20.0], "s", "Disarm this long after landing (<= 0 disables)";
