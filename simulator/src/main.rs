@@ -107,6 +107,12 @@ fn load_config(args: &RunArgs) -> anyhow::Result<RunConfig> {
     if args.zenoh || args.zenoh_listen.is_some() {
         let z = cfg.zenoh.get_or_insert_with(Default::default);
         if let Some(endpoint) = &args.zenoh_listen {
+            if z.mode == neuronav_sim::zenoh_pub::ZenohMode::Client {
+                anyhow::bail!(
+                    "--zenoh-listen {endpoint}: the config's [zenoh] mode is \"client\", which does not \
+                     listen (it talks through the router in zenoh.connect); use mode = \"peer\""
+                );
+            }
             z.listen = vec![endpoint.clone()];
         }
     }
@@ -134,7 +140,7 @@ fn run(args: RunArgs) -> anyhow::Result<()> {
                 let (publisher, observer) = neuronav_sim::zenoh_pub::start(&scenario, z)
                     .await
                     .context("starting the Zenoh sensor publisher")?;
-                info!(listen = ?z.listen, connect = ?z.connect, vehicle = %z.vehicle_id, "publishing sensors on Zenoh");
+                info!(mode = z.mode.as_str(), listen = ?z.listen_endpoints(), connect = ?z.connect, vehicle = %z.vehicle_id, "publishing sensors on Zenoh");
                 observers.push(Box::new(observer));
                 Some(publisher)
             }

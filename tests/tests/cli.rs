@@ -128,3 +128,24 @@ fn simulator_zenoh_flag_opens_the_endpoint() {
     let status = child.interrupt(Duration::from_secs(10)).expect("exits within 10 s of SIGINT");
     assert!(status.success(), "exit status {status:?}");
 }
+
+#[test]
+fn simulator_refuses_zenoh_listen_for_a_client_session() {
+    // A client does not listen: the override would silently do nothing.
+    let mut file = tempfile::NamedTempFile::new().unwrap();
+    writeln!(file, "[zenoh]\nmode = \"client\"\nconnect = [\"tcp/127.0.0.1:7999\"]").unwrap();
+    let mut cmd = command("neuronav-sim");
+    cmd.args([
+        "run",
+        "--scenario",
+        concat!(env!("CARGO_MANIFEST_DIR"), "/../simulator/scenarios/default.toml"),
+    ])
+    .arg("--config")
+    .arg(file.path())
+    .args(["--zenoh-listen", "tcp/127.0.0.1:7998"]);
+    let out = run_with_timeout(cmd, T);
+    assert!(!out.status.success(), "{out:?}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--zenoh-listen") && err.contains("client"), "stderr: {err}");
+    assert!(!err.contains("panicked"), "stderr: {err}");
+}

@@ -7,17 +7,18 @@
 //! |---|---|---|
 //! | `vehicle_id` | `"drone1"` | the `<vehicle>` chunk of every key, `neuronav/<vehicle>/...`: up to 64 bytes, no `/`, `*`, `$`, `?`, `#`, whitespace or control characters, no leading `@` ([`VehicleId`]) |
 //! | `mode` | `"peer"` | `"peer"` (talk directly to other peers) or `"client"` (through a router) |
-//! | `listen` | `["tcp/127.0.0.1:7447"]` | endpoints this session listens on (loopback only); a client does not listen |
+//! | `listen` | `["tcp/127.0.0.1:7447"]` | endpoints this session listens on (loopback by default; any address may be given); a client does not listen |
 //! | `connect` | `[]` | endpoints to connect to (peers retry forever); a client needs at least one (its router) |
-//! | `multicast_scouting` | `false` | multicast discovery; off so that nothing leaves loopback |
+//! | `multicast_scouting` | `false` | multicast discovery; off, so the session finds nobody by itself: it talks to the endpoints above and to what its peers tell it of (Zenoh's gossip, on as in Zenoh's defaults, so that peers connected to the simulator also reach each other) |
 //! | `health_period_s` | `1.0` | period of the health message, simulated seconds |
 //! | `dvs_queue` | `1024` | local queue of event batches (1.0 s of events at 1 ms batches) |
 //! | `depth_queue` | `2` | local queue of depth images |
 //! | `truth_queue` | `256` | local queue of ground-truth messages |
 //! | `health_queue` | `8` | local queue of health messages |
 //!
-//! A peer with an empty `listen` would listen on a random port on every interface (Zenoh's
-//! own default); `validate()` therefore requires at least one endpoint in `listen` or
+//! `listen` and `connect` are always given to Zenoh explicitly, so an empty `listen` means no
+//! listener (not Zenoh's own default, a random port on every interface). A session with
+//! neither could reach nobody, so `validate()` requires at least one endpoint in `listen` or
 //! `connect`. This module only describes the session; `session.rs` opens it.
 
 use serde::{Deserialize, Serialize};
@@ -51,7 +52,7 @@ pub enum ZenohMode {
 }
 
 impl ZenohMode {
-    fn as_str(self) -> &'static str {
+    pub fn as_str(self) -> &'static str {
         match self {
             ZenohMode::Peer => "peer",
             ZenohMode::Client => "client",
@@ -149,7 +150,6 @@ impl ZenohConfig {
             .map_err(|e| ZenohConfigError::VehicleId { id: self.vehicle_id.clone(), reason: e.to_string() })
     }
 
-    /// The equivalent Zenoh configuration (JSON5 fragments inserted into Zenoh's defaults).
     /// The endpoints the session listens on: `listen` for a peer, none for a client.
     pub fn listen_endpoints(&self) -> &[String] {
         match self.mode {
@@ -158,7 +158,8 @@ impl ZenohConfig {
         }
     }
 
-    /// The Zenoh session config (mode, scouting, endpoints).
+    /// The equivalent Zenoh session config: mode, multicast scouting and both endpoint lists
+    /// as JSON5 fragments inserted into Zenoh's defaults.
     pub fn to_zenoh(&self) -> Result<zenoh::Config, zenoh::Error> {
         let mut c = zenoh::Config::default();
         c.insert_json5("mode", &serde_json::to_string(self.mode.as_str())?)?;

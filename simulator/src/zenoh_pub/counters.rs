@@ -7,13 +7,16 @@
 //! |---|---|
 //! | `sent` | a message was handed to Zenoh (`put` returned Ok) |
 //! | `queue_full` | the stream's local queue was full: the new message was dropped |
+//! | `thread_stopped` | the stream's publishing thread had ended (it panicked): the message was dropped |
 //! | `encode_errors` | the protocol encoder rejected the data: nothing was sent |
 //! | `put_errors` | Zenoh refused the `put` |
 //! | `bytes` | payload bytes handed to Zenoh |
 //!
 //! plus `dvs_events` (events in the batches accepted by the dvs queue). Zenoh's own drops under
-//! `CongestionControl::Drop` happen inside Zenoh and are not visible here; the subscriber
-//! sees them as gaps in the `seq` numbers of event batches and depth images.
+//! `CongestionControl::Drop` (depth and truth; see `session.rs`) happen inside Zenoh and
+//! are not visible here; a subscriber sees them as gaps in the `seq` numbers of depth images.
+//! The event batches are published with `Block`, so a gap in their `seq` numbers is a local
+//! drop, counted above.
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -57,6 +60,7 @@ impl Stream {
 pub struct StreamCounters {
     pub sent: AtomicU64,
     pub queue_full: AtomicU64,
+    pub thread_stopped: AtomicU64,
     pub encode_errors: AtomicU64,
     pub put_errors: AtomicU64,
     pub bytes: AtomicU64,
@@ -81,13 +85,14 @@ impl Counters {
         c.fetch_add(1, Ordering::Relaxed);
     }
 
-    /// Total messages lost on the way out, all streams: dropped by the local queues, refused
-    /// by the encoders or by Zenoh's `put`.
+    /// Total messages lost on the way out, all streams: dropped by the local queues or for a
+    /// stopped publishing thread, refused by the encoders or by Zenoh's `put`.
     pub fn dropped_total(&self) -> u64 {
         self.streams
             .iter()
             .map(|c| {
                 c.queue_full.load(Ordering::Relaxed)
+                    + c.thread_stopped.load(Ordering::Relaxed)
                     + c.encode_errors.load(Ordering::Relaxed)
                     + c.put_errors.load(Ordering::Relaxed)
             })
@@ -102,6 +107,7 @@ impl Counters {
             for (name, v) in [
                 ("sent", &c.sent),
                 ("queue_full", &c.queue_full),
+                ("thread_stopped", &c.thread_stopped),
                 ("encode_errors", &c.encode_errors),
                 ("put_errors", &c.put_errors),
                 ("bytes", &c.bytes),
@@ -125,12 +131,14 @@ mod tests {
         Counters::bump(&c.stream(Stream::Depth).queue_full);
         Counters::bump(&c.stream(Stream::Dvs).encode_errors);
         Counters::bump(&c.stream(Stream::Truth).put_errors);
+        Counters::bump(&c.stream(Stream::Health).thread_stopped);
         let m = c.snapshot();
-        assert_eq!(m.len(), 4 * 5 + 1);
+        assert_eq!(m.len(), 4 * 6 + 1);
+        assert_eq!(m["health_thread_stopped"], 1);
         assert_eq!(m["depth_queue_full"], 2);
         assert_eq!(m["dvs_encode_errors"], 1);
         assert_eq!(m["truth_sent"], 0);
-        assert_eq!(c.dropped_total(), 4, "queue drops, encode and put errors");
+        assert_eq!(c.dropped_total(), 5, "queue drops, stopped threads, encode and put errors");
         for (i, s) in Stream::ALL.iter().enumerate() {
             assert_eq!(s.index(), i);
         }

@@ -183,8 +183,19 @@ impl StreamSender {
     pub fn send(&mut self, s: Stream, buf: Vec<u8>) -> bool {
         match self.tx[s.index()].try_send(buf) {
             Ok(()) => true,
-            Err(TrySendError::Full(b) | TrySendError::Disconnected(b)) => {
+            Err(TrySendError::Full(b)) => {
                 Counters::bump(&self.counters.stream(s).queue_full);
+                self.recycle(s, b);
+                false
+            }
+            Err(TrySendError::Disconnected(b)) => {
+                let n = self.counters.stream(s).thread_stopped.fetch_add(1, Ordering::Relaxed);
+                if n == 0 {
+                    tracing::error!(
+                        stream = s.name(),
+                        "zenoh publishing thread has stopped; dropping this stream"
+                    );
+                }
                 self.recycle(s, b);
                 false
             }
@@ -329,7 +340,15 @@ impl ZenohPublisher {
         let threads = std::mem::take(&mut self.threads);
         let joined = tokio::task::spawn_blocking(move || {
             for t in threads {
-                let _ = t.join();
+                let name = t.thread().name().unwrap_or("zenoh publisher").to_owned();
+                if let Err(panic) = t.join() {
+                    let what = panic
+                        .downcast_ref::<&str>()
+                        .map(|s| (*s).to_owned())
+                        .or_else(|| panic.downcast_ref::<String>().cloned())
+                        .unwrap_or_default();
+                    tracing::error!(thread = %name, panic = %what, "zenoh publishing thread panicked");
+                }
             }
         });
         if tokio::time::timeout(timeout, joined).await.is_err() {
@@ -345,6 +364,7 @@ impl ZenohPublisher {
         tracing::info!(
             sent = sum("_sent"),
             queue_full = sum("_queue_full"),
+            thread_stopped = sum("_thread_stopped"),
             encode_errors = sum("_encode_errors"),
             put_errors = sum("_put_errors"),
             dvs_events = c.get("dvs_events").copied().unwrap_or(0),

@@ -62,6 +62,24 @@ fn full_queue_drops_the_new_message_and_counts_it() {
     assert_eq!(again.capacity(), cap);
 }
 
+#[test]
+fn a_stopped_publishing_thread_is_counted_apart_from_a_full_queue() {
+    let cfg = ZenohConfig::default();
+    let (mut tx, ends) = queues(&cfg, Arc::new(Counters::default()));
+    // The truth stream's thread is gone (as after a panic): its receiving end is dropped.
+    let [_dvs, _depth, truth, _health] = ends;
+    drop(truth);
+    let b = tx.buffer(Stream::Truth);
+    assert!(!tx.send(Stream::Truth, b));
+    let c = tx.counters().stream(Stream::Truth);
+    assert_eq!(c.thread_stopped.load(Ordering::Relaxed), 1);
+    assert_eq!(c.queue_full.load(Ordering::Relaxed), 0, "not a slow subscriber");
+    assert_eq!(tx.counters().dropped_total(), 1);
+    // The other streams are untouched.
+    let b = tx.buffer(Stream::Dvs);
+    assert!(tx.send(Stream::Dvs, b));
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn every_stream_reaches_a_subscriber_and_status_answers() {
     let port = free_port();
