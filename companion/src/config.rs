@@ -48,8 +48,8 @@ pub struct MavlinkConfig {
     pub component_id: u8,
     /// Autopilot system id to follow. Default 1.
     pub autopilot_system_id: u8,
-    /// The link counts as lost after this long without an autopilot HEARTBEAT. Default
-    /// 3000 ms (MAVSDK's value).
+    /// The link counts as lost after this long without an autopilot HEARTBEAT (checked every
+    /// quarter of it, whatever `heartbeat_period_ms` is). Default 3000 ms (MAVSDK's value).
     pub heartbeat_timeout_ms: u64,
     /// Period of our own HEARTBEAT. Default 1000 ms.
     pub heartbeat_period_ms: u64,

@@ -58,6 +58,10 @@ impl Daemon {
             AutopilotTracker::new(m.autopilot_system_id, m.heartbeat_timeout_ms as f64 / 1000.0);
         let mut ticker = tokio::time::interval(Duration::from_millis(m.heartbeat_period_ms));
         ticker.set_missed_tick_behavior(MissedTickBehavior::Delay);
+        // The loss is checked on its own clock: a quarter of the timeout, so a loss is seen
+        // at most 25 % late whatever our own HEARTBEAT period is (it may be far longer).
+        let mut loss_check = tokio::time::interval(loss_check_period(m.heartbeat_timeout_ms));
+        loss_check.set_missed_tick_behavior(MissedTickBehavior::Delay);
         let mut buf = vec![0u8; 65_536];
         let mut frames = Vec::new();
         let mut events = Vec::new();
@@ -90,10 +94,12 @@ impl Daemon {
                         log_event(ev);
                     }
                 }
-                _ = ticker.tick() => {
+                _ = loss_check.tick() => {
                     if let Some(ev) = tracker.on_tick(start.elapsed().as_secs_f64()) {
                         log_event(ev);
                     }
+                }
+                _ = ticker.tick() => {
                     if let Some(to) = peer {
                         out.clear();
                         let header = MavHeader { system_id: u32::from(m.system_id), component_id: m.component_id, sequence };
@@ -113,11 +119,18 @@ impl Daemon {
             datagrams = link.datagrams,
             messages = link.messages,
             garbage = link.garbage_datagrams,
+            losses = link.losses,
             heartbeats_sent,
             "companion stopped"
         );
         Ok(DaemonSummary { link, heartbeats_sent })
     }
+}
+
+/// How often the autopilot's HEARTBEAT loss is checked: a quarter of the timeout, at least
+/// 10 ms.
+fn loss_check_period(heartbeat_timeout_ms: u64) -> Duration {
+    Duration::from_millis((heartbeat_timeout_ms / 4).max(10))
 }
 
 fn own_heartbeat() -> MavMessage {
@@ -220,5 +233,35 @@ mod tests {
         assert_eq!(summary.link.garbage_datagrams, 1);
         assert_eq!(summary.link.heartbeats, 1);
         assert!(summary.heartbeats_sent >= 1);
+    }
+
+    #[tokio::test]
+    async fn reports_a_lost_autopilot_within_the_timeout_whatever_its_own_heartbeat_period() {
+        let mut cfg = CompanionConfig::default();
+        cfg.mavlink.listen = "127.0.0.1:0".parse().unwrap();
+        // Our own HEARTBEAT only every 10 s; the autopilot's may stop for 200 ms at most.
+        cfg.mavlink.heartbeat_period_ms = 10_000;
+        cfg.mavlink.heartbeat_timeout_ms = 200;
+        let daemon = Daemon::bind(cfg).await.unwrap();
+        let addr = daemon.local_addr().unwrap();
+        let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+        let task = tokio::spawn(daemon.run(async {
+            stop_rx.await.ok();
+        }));
+        let autopilot = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+        autopilot.send_to(&autopilot_heartbeat(), addr).await.unwrap();
+        // One HEARTBEAT, then silence for 5 timeouts: the loss is due after 200–250 ms.
+        tokio::time::sleep(Duration::from_millis(1000)).await;
+        stop_tx.send(()).unwrap();
+        let summary = tokio::time::timeout(Duration::from_secs(5), task).await.unwrap().unwrap().unwrap();
+        assert_eq!(summary.link.heartbeats, 1);
+        assert_eq!(summary.link.losses, 1, "{summary:?}");
+    }
+
+    #[test]
+    fn the_loss_is_checked_four_times_per_timeout() {
+        assert_eq!(loss_check_period(1000), Duration::from_millis(250));
+        assert_eq!(loss_check_period(100), Duration::from_millis(25));
+        assert_eq!(loss_check_period(20), Duration::from_millis(10));
     }
 }

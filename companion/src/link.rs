@@ -49,6 +49,8 @@ pub struct LinkCounters {
     /// CRC-valid frames whose payload the dialect cannot decode (e.g. an enum value newer
     /// than it); skipped, the rest of their datagram still read.
     pub undecodable_messages: u64,
+    /// Times the followed autopilot's HEARTBEAT stopped for longer than the timeout.
+    pub losses: u64,
 }
 
 /// Follows one autopilot's HEARTBEATs.
@@ -127,6 +129,7 @@ impl AutopilotTracker {
         let last = self.last_heartbeat_s?;
         if self.view.is_some() && t_s - last > self.timeout_s {
             self.view = None;
+            self.counters.losses += 1;
             return Some(LinkEvent::Lost);
         }
         None
@@ -225,6 +228,7 @@ mod tests {
         assert_eq!(t.on_tick(4.1), Some(LinkEvent::Lost));
         assert_eq!(t.on_tick(5.0), None, "loss is reported once");
         assert_eq!(t.view(), None);
+        assert_eq!(t.counters().losses, 1);
     }
 
     #[test]
