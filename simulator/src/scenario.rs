@@ -257,7 +257,7 @@ impl Scenario {
             ));
         }
         self.check_start_clear()?;
-        self.world_config().check_gate_spacing(2.0 * v.bounding_radius_m)?;
+        self.world_config().check_course_spacing(2.0 * v.bounding_radius_m)?;
         for (name, value) in &self.autopilot {
             let ok_name = !name.is_empty()
                 && name.len() <= 16
@@ -278,10 +278,31 @@ impl Scenario {
         Ok(())
     }
 
-    /// The vehicle's bounding sphere, standing at the start, must be clear of every wall.
+    /// The vehicle's bounding sphere, standing at the start, must be clear of every wall, and
+    /// on its way straight up to the start altitude clear of every gate's swept ring (its
+    /// bounding box, as for the walls: a flight that starts in contact can never succeed).
     fn check_start_clear(&self) -> Result<(), ScenarioError> {
         let world = self.world_config();
         let (start, r) = (self.start_pos_ned(), self.vehicle.bounding_radius_m);
+        let top_down_m = -self.start_altitude_m();
+        for (i, gate) in self.gates.iter().enumerate() {
+            let swept = gate.swept_box();
+            // Along the vertical take-off the box's distance is least at its centre height
+            // (clamped to the climb): flat across the box's height, growing outside it.
+            let centre_down_m = 0.5 * (swept.min_ned.z + swept.max_ned.z);
+            let closest = Vector3::new(start.x, start.y, centre_down_m.clamp(top_down_m, start.z));
+            let clearance = swept.signed_distance(&closest) - r;
+            if clearance <= 0.0 {
+                return Err(invalid(
+                    format!("gates[{i}].depth_m"),
+                    format!(
+                        "gate {i}'s ring sweeps North {}..{} m; the vehicle's {r} m bounding sphere, \
+                         climbing from the start (North 0, East {} m) to {} m, comes {} m into it",
+                        swept.min_ned.x, swept.max_ned.x, start.y, -top_down_m, -clearance
+                    ),
+                ));
+            }
+        }
         for (i, wall) in world.walls().iter().enumerate() {
             let clearance = wall.aabb.signed_distance(&start) - r;
             if clearance <= 0.0 {

@@ -189,3 +189,30 @@ fn randomized_variants_are_deterministic_in_range_and_valid() {
     let err = base.randomized(3, &fixed).unwrap_err().to_string();
     assert!(err.contains("ranges.depth_m"), "{err}");
 }
+
+#[test]
+fn a_start_or_climb_into_a_ring_is_refused() {
+    // A gate 0.5 m ahead whose ring reaches the floor (centre 0.9 m, outer radius 0.9 m):
+    // its box starts 0.45 m North, inside the 0.5 m sphere standing at the start.
+    let gate = "[[gates]]\ndepth_m = 0.5\ncenter_height_m = 0.9\nspeed_m_s = 0.0\nhalf_range_m = 0.0\n";
+    let text = |r: f64| format!("name = \"x\"\nseed = 1\n[vehicle]\nbounding_radius_m = {r}\n{gate}");
+    let err = Scenario::from_toml_str(&text(0.5)).unwrap_err().to_string();
+    assert!(err.contains("gates[0].depth_m") && err.contains("climbing"), "{err}");
+    Scenario::from_toml_str(&text(0.44)).unwrap();
+    // The same ring lifted clear of the floor is still in the way of the climb to its centre
+    // height, which the flight starts from.
+    let high = "[[gates]]\ndepth_m = 0.5\ncenter_height_m = 3.0\nspeed_m_s = 0.0\nhalf_range_m = 0.0\n";
+    let text = format!("name = \"x\"\nseed = 1\n[vehicle]\nbounding_radius_m = 0.5\n{high}");
+    let err = Scenario::from_toml_str(&text).unwrap_err().to_string();
+    assert!(err.contains("gates[0].depth_m"), "{err}");
+}
+
+#[test]
+fn two_gates_side_by_side_at_one_depth_are_refused() {
+    // 1.81 m apart across, so the rings never touch, but a flight through one crosses the
+    // other's plane outside its opening: the course cannot be passed.
+    let gate = |phase: f64| format!("[[gates]]\ndepth_m = 4.0\nspeed_m_s = 0.0\nphase_m = {phase}\n");
+    let text = format!("name = \"x\"\nseed = 1\n{}{}", gate(-0.905), gate(0.905));
+    let err = Scenario::from_toml_str(&text).unwrap_err().to_string();
+    assert!(err.contains("gates[1].depth_m") && err.contains("course"), "{err}");
+}

@@ -29,8 +29,8 @@ fn default_true() -> bool {
 #[serde(deny_unknown_fields)]
 pub struct RandomRanges {
     /// Depth of each gate plane, m (default [2, 9]); several gates are sorted by depth. A
-    /// depth too close to an earlier gate's whose ring sweeps the same space (see
-    /// [`crate::world::WorldConfig::check_gate_spacing`]) is drawn again from the same stream.
+    /// depth too close to an earlier gate's (see
+    /// [`crate::world::WorldConfig::check_course_spacing`]) is drawn again from the same stream.
     #[serde(default = "default_depth")]
     pub depth_m: [f64; 2],
     /// Lateral speed of each gate, m/s (default [0.8, 4.0]: EV-Planner to the paper).
@@ -116,7 +116,7 @@ impl Scenario {
                 gate.direction = if rng.random_bool(0.5) { Direction::East } else { Direction::West };
             }
             let mut draws = 1;
-            while placed.iter().any(|p| gate.too_close_to(p, clearance_m).is_some()) {
+            while placed.iter().any(|p| gate.too_close_on_course(p, clearance_m).is_some()) {
                 if draws == MAX_DEPTH_DRAWS || ranges.depth_m[0] == ranges.depth_m[1] {
                     return Err(invalid(
                         "ranges.depth_m",

@@ -133,7 +133,7 @@ impl GateConfig {
                 "half_range_m",
                 format!(
                     "must be 0 (a still gate) or within {MIN_HALF_RANGE_M}..=50 m, got {} (a shorter bounce \
-                     turns the gate thousands of times per step)",
+                     turns the gate up to millions of times per step)",
                     self.half_range_m
                 ),
             ));
@@ -205,6 +205,17 @@ impl GateConfig {
     /// [`GateConfig::min_depth_gap_m`]).
     pub fn too_close_to(&self, other: &GateConfig, clearance_m: f64) -> Option<f64> {
         self.min_depth_gap_m(other, clearance_m).filter(|gap| (self.depth_m - other.depth_m).abs() < *gap)
+    }
+
+    /// The gap this gate's plane would need from `other`'s on a course flown through both,
+    /// if it is closer than that: both tube radii plus `clearance_m`, wherever the rings are
+    /// across. Scoring takes the first forward crossing of each plane, so a vehicle through
+    /// one ring must cross the other's plane inside that ring too; in between it moves across
+    /// with its sphere clear of both tubes, which needs that much depth. (Side by side at one
+    /// depth, the flight through one ring crosses the other's plane outside it.)
+    pub fn too_close_on_course(&self, other: &GateConfig, clearance_m: f64) -> Option<f64> {
+        let gap = self.minor_radius_m + other.minor_radius_m + clearance_m;
+        ((self.depth_m - other.depth_m).abs() < gap).then_some(gap)
     }
 }
 

@@ -111,6 +111,31 @@ impl WorldConfig {
         Ok(())
     }
 
+    /// Gate planes must be at least both tube radii plus `clearance_m` apart, whatever the
+    /// rings' positions across ([`GateConfig::too_close_on_course`]): a course is flown
+    /// through one plane after the other. A scenario asks this with the vehicle's bounding
+    /// diameter.
+    pub fn check_course_spacing(&self, clearance_m: f64) -> Result<(), WorldError> {
+        for (j, b) in self.gates.iter().enumerate() {
+            for (i, a) in self.gates[..j].iter().enumerate() {
+                if let Some(gap) = b.too_close_on_course(a, clearance_m) {
+                    return Err(WorldError::Invalid {
+                        field: format!("gates[{j}].depth_m"),
+                        reason: format!(
+                            "gate {j} at {} m is {} m from gate {i} at {} m; on a course through both, \
+                             their planes must be at least {gap} m apart (both tube radii + {clearance_m} m), \
+                             so that the vehicle can move from one ring to the other between them",
+                            b.depth_m,
+                            (b.depth_m - a.depth_m).abs(),
+                            a.depth_m
+                        ),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// North of the deepest gate plane (0 without gates).
     pub fn max_depth_m(&self) -> f64 {
         self.gates.iter().map(|g| g.depth_m).fold(0.0, f64::max)
@@ -357,5 +382,22 @@ mod tests {
         let err = w.check_gate_spacing(0.4).unwrap_err().to_string();
         assert!(err.contains("gates[1].depth_m") && err.contains("0.5 m apart"), "{err}");
         world(vec![at(4.0, 0.0), at(4.5, 0.0)]).check_gate_spacing(0.4).unwrap();
+    }
+
+    #[test]
+    fn a_course_needs_the_depth_gap_between_gates_side_by_side_too() {
+        let at = |depth_m, phase_m| GateConfig { speed_m_s: 0.0, phase_m, ..GateConfig::at_depth(depth_m) };
+        let world = |gates| WorldConfig { gates, ..WorldConfig::default() };
+        // Side by side: valid solids, but no course (through one ring the vehicle crosses the
+        // other's plane outside it), at one depth or a little apart.
+        for second in [4.0, 4.3] {
+            let w = world(vec![at(4.0, -0.905), at(second, 0.905)]);
+            w.check_gate_spacing(0.4).unwrap();
+            let err = w.check_course_spacing(0.4).unwrap_err().to_string();
+            assert!(err.contains("gates[1].depth_m") && err.contains("0.5 m apart"), "{err}");
+        }
+        world(vec![at(4.0, -0.905), at(4.5, 0.905)]).check_course_spacing(0.4).unwrap();
+        // In line it is the same rule as for solids.
+        assert!(world(vec![at(4.0, 0.0), at(4.4, 0.0)]).check_course_spacing(0.4).is_err());
     }
 }
