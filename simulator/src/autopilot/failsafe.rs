@@ -22,7 +22,8 @@ pub enum FailsafeAction {
     /// Disarm immediately (motors off, even in the air).
     Disarm,
     /// Flight termination: motors off, and they stay off (arming and mode changes are
-    /// refused) until the autopilot is restarted.
+    /// refused) until the autopilot is restarted or `MAV_CMD_DO_FLIGHTTERMINATION` with
+    /// p1 ≤ 0.5 clears it.
     Terminate,
 }
 

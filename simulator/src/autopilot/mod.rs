@@ -47,6 +47,10 @@ use params::Param;
 const TAKEOFF_TRIGGER_ALT_M: f64 = 0.2;
 const TAKEOFF_TRIGGER_VEL_M_S: f64 = 0.3;
 
+/// A vehicle disarmed in the air that has since been still (prearm's "not moving") this
+/// long, s, lies on the ground: the next arming sets home again.
+const STILL_ON_GROUND_S: f64 = 1.0;
+
 /// The autopilot of one vehicle.
 #[derive(Debug, Clone)]
 pub struct Autopilot {
@@ -72,8 +76,11 @@ pub struct Autopilot {
     battery_remaining: f64,
     home_set: bool,
     /// The last disarm happened in the air (the land detector then reports landed only
-    /// because the vehicle is disarmed): arming again must not move home.
+    /// because the vehicle is disarmed): arming again must not move home. Cleared once the
+    /// disarmed vehicle has lain still for [`STILL_ON_GROUND_S`] (then it is on the ground).
     disarmed_in_air: bool,
+    /// Since when the disarmed vehicle has been still (for clearing `disarmed_in_air`).
+    still_since_s: Option<f64>,
     /// Flight termination happened: motors stay off and commands are refused until the
     /// autopilot is restarted or `MAV_CMD_DO_FLIGHTTERMINATION` p1 = 0 clears it (as PX4).
     terminated: bool,
@@ -112,6 +119,7 @@ impl Autopilot {
             battery_remaining: f64::NAN,
             home_set: false,
             disarmed_in_air: false,
+            still_since_s: None,
             terminated: false,
             last_t_s: 0.0,
         }
@@ -194,15 +202,12 @@ impl Autopilot {
     }
 
     fn command(&mut self, t_s: f64, state: &VehicleState, cmd: AutopilotCommand) -> CommandOutcome {
-        // Termination commands are obeyed even while terminated (they are how it is cleared).
-        if let AutopilotCommand::FlightTermination { terminate } = cmd {
-            return self.flight_termination(t_s, terminate);
-        }
-        if self.terminated {
-            return match cmd {
-                AutopilotCommand::Disarm { .. } => CommandOutcome::Accepted,
-                _ => CommandOutcome::Denied(PrearmFailure::FlightTerminated.as_str().into()),
-            };
+        // Termination commands are obeyed even while terminated (they are how it is cleared),
+        // and a disarm (a terminated vehicle is disarmed already); nothing else is.
+        let obeyed_when_terminated =
+            matches!(cmd, AutopilotCommand::FlightTermination { .. } | AutopilotCommand::Disarm { .. });
+        if self.terminated && !obeyed_when_terminated {
+            return CommandOutcome::Denied(PrearmFailure::FlightTerminated.as_str().into());
         }
         match cmd {
             AutopilotCommand::FlightTermination { terminate } => self.flight_termination(t_s, terminate),
@@ -247,8 +252,6 @@ impl Autopilot {
         }
     }
 
-    /// A user mode change: checked, clears any failsafe (the user takes over; a battery
-    /// failsafe comes back only if the battery gets worse, offboard loss only in OFFBOARD).
     /// `MAV_CMD_DO_FLIGHTTERMINATION`: terminate, or clear a termination.
     fn flight_termination(&mut self, t_s: f64, terminate: bool) -> CommandOutcome {
         if terminate {
@@ -269,6 +272,8 @@ impl Autopilot {
         self.disarm();
     }
 
+    /// A user mode change: checked, clears any failsafe (the user takes over; a battery
+    /// failsafe comes back only if the battery gets worse, offboard loss only in OFFBOARD).
     fn select_mode(&mut self, t_s: f64, state: &VehicleState, mode: Px4Mode) -> CommandOutcome {
         if let Err(refusal) = commander::mode_selectable(mode, self.offboard.established(t_s)) {
             return refusal;
@@ -337,6 +342,7 @@ impl Autopilot {
             tracing::info!(?why, t_s, "auto-disarm");
             self.disarm();
         }
+        self.settle_after_disarm_in_air(t_s, state);
         self.check_failsafes(t_s, state);
         self.feedback.min_thrust_frac = self.params.f(Param::MPC_THR_MIN);
         self.feedback.hover_thrust_frac = self.controller.hover_thrust_frac();
@@ -413,9 +419,14 @@ impl Autopilot {
             None => None,
         };
         self.battery_handled = self.battery_handled.max(warning);
-        let Some(action) = failsafe::most_severe([offboard_loss, battery]) else {
+        let Some(mut action) = failsafe::most_severe([offboard_loss, battery]) else {
             return;
         };
+        // Already landing: a Return would climb away on a failing battery; it only warns
+        // (PX4's failsafe framework does the same).
+        if action == FailsafeAction::Rtl && self.mode == Px4Mode::AutoLand {
+            action = FailsafeAction::Warn;
+        }
         if self.failsafe.is_some_and(|f| f >= action) || self.mode_is_action(action) {
             return;
         }
@@ -435,6 +446,27 @@ impl Autopilot {
 }
 
 impl Autopilot {
+    /// Clears `disarmed_in_air` once the disarmed vehicle has been still for
+    /// [`STILL_ON_GROUND_S`]: it has come down (a forced re-arm while it still falls keeps
+    /// home; one after it lies on the floor sets home there).
+    fn settle_after_disarm_in_air(&mut self, t_s: f64, state: &VehicleState) {
+        if self.arming.armed() || !self.disarmed_in_air {
+            self.still_since_s = None;
+            return;
+        }
+        let still = state.vel_ned.norm() <= commander::MAX_ARM_SPEED_M_S
+            && state.omega_frd.norm() <= commander::MAX_ARM_RATE_RAD_S;
+        if !still {
+            self.still_since_s = None;
+            return;
+        }
+        let since = *self.still_since_s.get_or_insert(t_s);
+        if t_s - since >= STILL_ON_GROUND_S {
+            self.disarmed_in_air = false;
+            self.still_since_s = None;
+        }
+    }
+
     /// True when the vehicle already does what `action` asks (e.g. lands when told to land).
     fn mode_is_action(&self, action: FailsafeAction) -> bool {
         action.mode().is_some_and(|m| m == self.mode)

@@ -4,7 +4,7 @@
 //! `SET_POSITION_TARGET_LOCAL_NED` after applying its `type_mask` (a field the mask ignores
 //! is `None`). [`OffboardStream`] remembers when setpoints arrived and answers PX4's two
 //! questions: has a stream been established (switching to OFFBOARD is allowed only after
-//! more than [`STREAM_MIN_DURATION_S`] of setpoints at more than 2 Hz), and has it been lost
+//! at least [`STREAM_MIN_DURATION_S`] of setpoints at more than 2 Hz), and has it been lost
 //! (no setpoint for `COM_OF_LOSS_T`). Turning a setpoint into a controller target is
 //! [`OffboardSetpoint::to_trajectory`]; flying it is the controllers' job.
 
@@ -112,7 +112,7 @@ impl OffboardStream {
         self.last.as_ref()
     }
 
-    /// True if setpoints have been arriving at more than 2 Hz for more than
+    /// True if setpoints have been arriving at more than 2 Hz for at least
     /// [`STREAM_MIN_DURATION_S`] up to `t_s`: OFFBOARD may be engaged.
     pub fn established(&self, t_s: f64) -> bool {
         self.last.is_some()

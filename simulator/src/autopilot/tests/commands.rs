@@ -121,6 +121,25 @@ fn forced_rearm_in_the_air_keeps_home() {
 }
 
 #[test]
+fn arming_on_the_ground_after_a_disarm_in_the_air_sets_home_there() {
+    let mut f = Flight::new();
+    f.airborne();
+    f.ap.home_ned = Vector3::new(5.0, 5.0, 0.0);
+    // Disarmed in the air: it falls, lands and lies still on the floor.
+    assert_eq!(f.cmd(AutopilotCommand::Disarm { force: true }), CommandOutcome::Accepted);
+    f.run(3.0);
+    assert!(f.alt() < 0.05 && f.state().vel_ned.norm() < 0.01, "on the floor: {:?}", f.state());
+    // (Forced: the check here is home, not whether the fall left it level.)
+    assert_eq!(f.cmd(AutopilotCommand::Arm { force: true }), CommandOutcome::Accepted);
+    assert!(
+        (f.ap.home_ned() - f.state().pos_ned).norm() < 1e-9,
+        "home {} at {}",
+        f.ap.home_ned(),
+        f.state().pos_ned
+    );
+}
+
+#[test]
 fn infinite_takeoff_altitude_is_denied() {
     let mut f = Flight::new();
     assert!(matches!(

@@ -196,6 +196,29 @@ fn the_user_can_take_over_a_battery_failsafe_until_the_battery_gets_worse() {
 }
 
 #[test]
+fn a_battery_return_does_not_interrupt_a_landing() {
+    let mut p = ParamTable::px4_defaults();
+    p.set("COM_LOW_BAT_ACT", ParamValue::I32(3)).unwrap();
+    let mut f = Flight::with_params(p);
+    f.airborne();
+    assert_eq!(f.cmd(AutopilotCommand::Land), CommandOutcome::Accepted);
+    f.run(0.5);
+    let alt = f.alt();
+    // Critical battery while landing: Return is the action, but the landing goes on.
+    f.ap.set_battery_remaining(0.06);
+    let t0 = f.t();
+    while f.status().armed && f.t() - t0 < 20.0 {
+        f.step();
+        if f.status().armed {
+            assert_eq!(f.status().mode, Px4Mode::AutoLand, "at {:.3} s", f.t() - t0);
+        }
+        assert!(f.alt() <= alt + 0.05, "climbed to {} m from {alt} m", f.alt());
+    }
+    assert!(!f.status().armed, "landed and disarmed");
+    assert_eq!(f.status().failsafe, Some(FailsafeAction::Warn), "the battery is still reported");
+}
+
+#[test]
 fn a_mode_switch_after_offboard_loss_is_kept() {
     let mut f = landing_after_offboard_loss();
     assert_eq!(f.cmd(AutopilotCommand::SetMode(Px4Mode::AutoLoiter)), CommandOutcome::Accepted);
