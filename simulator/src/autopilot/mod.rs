@@ -106,7 +106,7 @@ impl Autopilot {
             arming: ArmingState::default(),
             offboard: OffboardStream::default(),
             mode: Px4Mode::AutoLoiter,
-            task: Task::Hold { point: Vector3::zeros(), yaw: 0.0 },
+            task: Task::Hold { point: Vector3::zeros(), yaw: 0.0, brake: None },
             failsafe: None,
             battery_handled: BatteryWarning::None,
             prearm: Ok(()),
@@ -361,7 +361,7 @@ impl Autopilot {
         self.nav_landing = nav.landing;
         if let Some(NavEvent::TakeoffDone { hold_point, yaw }) = nav.event {
             self.mode = Px4Mode::AutoLoiter;
-            self.task = Task::Hold { point: hold_point, yaw };
+            self.task = Task::Hold { point: hold_point, yaw, brake: None };
         }
 
         // On the ground: idle until the setpoint asks to climb, then ramp the climb rate.

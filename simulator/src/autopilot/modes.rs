@@ -12,6 +12,8 @@
 //! braking gently enough to stop at the goal without overshoot. It slows down and waits when
 //! it gets too far ahead of the vehicle. On the ground and during the takeoff ramp a takeoff
 //! is a plain climb-rate setpoint; its carrot starts from the vehicle once the ramp is over.
+//! Hold, Land and Return entered at speed first [`Brake`]: the setpoint follows the vehicle's
+//! own path, decelerating at the acceleration limits, to the point where it can stop.
 
 use nalgebra::{Vector2, Vector3};
 
@@ -38,14 +40,14 @@ pub enum RtlPhase {
 /// The navigator's current task.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Task {
-    /// Hold `point` (Hold).
-    Hold { point: Vector3<f64>, yaw: f64 },
+    /// Hold `point` (Hold), after braking to it.
+    Hold { point: Vector3<f64>, yaw: f64, brake: Option<Brake> },
     /// Climb to `target` along `carrot`.
     Takeoff { target: Vector3<f64>, carrot: Carrot, yaw: f64 },
-    /// Descend above `xy`.
-    Land { xy: Vector2<f64>, yaw: f64 },
-    /// Return to launch.
-    Rtl { phase: RtlPhase, carrot: Carrot, goal: Vector3<f64>, yaw: f64 },
+    /// Descend above `xy`, after braking to it.
+    Land { xy: Vector2<f64>, yaw: f64, brake: Option<Brake> },
+    /// Return to launch, after braking.
+    Rtl { phase: RtlPhase, carrot: Carrot, goal: Vector3<f64>, yaw: f64, brake: Option<Brake> },
     /// Fly the offboard setpoint; `yaw` is the held (or yaw-rate integrated) heading.
     Offboard { yaw: f64 },
 }
@@ -61,7 +63,7 @@ pub enum NavEvent {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NavOutput {
     pub sp: TrajectorySetpoint,
-    /// Auto mode (cruise speed and `MPC_ACC_HOR` apply).
+    /// Auto mode (the auto descent rate applies).
     pub auto_mode: bool,
     /// Climbing out after takeoff (reported as `MAV_LANDED_STATE_TAKEOFF`).
     pub taking_off: bool,
@@ -70,19 +72,138 @@ pub struct NavOutput {
     pub event: Option<NavEvent>,
 }
 
-/// Where a vehicle with this state can stop with horizontal deceleration `acc_m_s2`.
-pub fn stopping_point(state: &VehicleState, acc_m_s2: f64) -> Vector3<f64> {
-    let v = state.vel_ned.xy();
-    let brake = v * v.norm() / (2.0 * acc_m_s2.max(0.1));
-    Vector3::new(state.pos_ned.x + brake.x, state.pos_ned.y + brake.y, state.pos_ned.z)
+/// Below this speed (m/s, horizontal or vertical) a mode starts where the vehicle is,
+/// without braking.
+const BRAKE_MIN_SPEED_M_S: f64 = 0.05;
+
+/// A stop along one axis from speed `v0` (m/s): the deceleration ramps up at `jerk` (m/s³)
+/// to `acc` (m/s²), holds, and ramps down to reach rest (an S-curve, symmetric in time, so
+/// its distance is `v0·T/2`); a short stop never reaches `acc`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct StopProfile {
+    v0: f64,
+    jerk: f64,
+    /// Peak deceleration, m/s².
+    peak: f64,
+    /// Duration of each ramp and of the constant part, s.
+    t_ramp: f64,
+    t_const: f64,
 }
 
-/// Start holding where the vehicle can stop.
-pub fn hold_task(state: &VehicleState, params: &ParamTable) -> Task {
-    Task::Hold {
-        point: stopping_point(state, params.f(Param::MPC_ACC_HOR)),
-        yaw: yaw_of(&state.att_frd_to_ned),
+impl StopProfile {
+    fn new(v0: f64, acc: f64, jerk: f64) -> Self {
+        let (acc, jerk) = (acc.max(0.1), jerk.max(0.1));
+        let peak = acc.min((v0 * jerk).sqrt());
+        let t_ramp = peak / jerk;
+        let t_const = if peak > 0.0 { (v0 / peak - t_ramp).max(0.0) } else { 0.0 };
+        Self { v0, jerk, peak, t_ramp, t_const }
     }
+
+    fn duration_s(&self) -> f64 {
+        2.0 * self.t_ramp + self.t_const
+    }
+
+    fn distance_m(&self) -> f64 {
+        0.5 * self.v0 * self.duration_s()
+    }
+
+    /// Distance, speed and deceleration `t` into the stop.
+    fn at(&self, t: f64) -> (f64, f64, f64) {
+        let (j, p, t1) = (self.jerk, self.peak, self.t_ramp);
+        let total = self.duration_s();
+        if t <= 0.0 {
+            (0.0, self.v0, 0.0)
+        } else if t < t1 {
+            (self.v0 * t - j * t.powi(3) / 6.0, self.v0 - 0.5 * j * t * t, j * t)
+        } else if t < t1 + self.t_const {
+            let (d1, v1) = (self.v0 * t1 - j * t1.powi(3) / 6.0, self.v0 - 0.5 * j * t1 * t1);
+            let u = t - t1;
+            (d1 + v1 * u - 0.5 * p * u * u, v1 - p * u, p)
+        } else if t < total {
+            // Mirror of the first ramp, counted from the end.
+            let r = total - t;
+            (self.distance_m() - j * r.powi(3) / 6.0, 0.5 * j * r * r, j * r)
+        } else {
+            (self.distance_m(), 0.0, 0.0)
+        }
+    }
+}
+
+/// Stopping from the velocity a mode is entered with: the setpoint moves on along the
+/// vehicle's path and comes to rest at the stopping point, with velocity and acceleration
+/// feed-forward, as PX4's auto modes do. Horizontally it decelerates at up to `MPC_ACC_HOR`,
+/// vertically at up to `MPC_ACC_UP_MAX` when climbing or `MPC_ACC_DOWN_MAX` when descending
+/// (the limit of the direction of motion, as PX4), the deceleration ramping at
+/// `MPC_JERK_AUTO`: a step in it would leave the vehicle behind (it tilts at a finite rate)
+/// and carry it past the point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Brake {
+    start: Vector3<f64>,
+    /// Unit direction of the horizontal motion and its stop.
+    dir_h: Vector2<f64>,
+    horizontal: StopProfile,
+    /// Direction of the vertical motion (NED, +1 down) and its stop.
+    sign_z: f64,
+    vertical: StopProfile,
+    elapsed_s: f64,
+}
+
+impl Brake {
+    /// A stop from `state`'s velocity (its vertical part only if `vertical`); `None` when the
+    /// vehicle is (nearly) at rest.
+    pub fn new(state: &VehicleState, params: &ParamTable, vertical: bool) -> Option<Self> {
+        let v = state.vel_ned;
+        let speed_h = v.xy().norm();
+        let vel_z = if vertical { v.z } else { 0.0 };
+        if !(speed_h.is_finite() && vel_z.is_finite())
+            || (speed_h < BRAKE_MIN_SPEED_M_S && vel_z.abs() < BRAKE_MIN_SPEED_M_S)
+        {
+            return None;
+        }
+        let jerk = params.f(Param::MPC_JERK_AUTO);
+        let acc_z =
+            if vel_z < 0.0 { params.f(Param::MPC_ACC_UP_MAX) } else { params.f(Param::MPC_ACC_DOWN_MAX) };
+        Some(Brake {
+            start: state.pos_ned,
+            dir_h: if speed_h > 0.0 { v.xy() / speed_h } else { Vector2::zeros() },
+            horizontal: StopProfile::new(speed_h, params.f(Param::MPC_ACC_HOR), jerk),
+            sign_z: vel_z.signum(),
+            vertical: StopProfile::new(vel_z.abs(), acc_z, jerk),
+            elapsed_s: 0.0,
+        })
+    }
+
+    /// Position, velocity and acceleration setpoints `t` into the stop.
+    fn at(&self, t: f64) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+        let (d_h, s_h, a_h) = self.horizontal.at(t);
+        let (d_z, s_z, a_z) = self.vertical.at(t);
+        let along = |h: f64, z: f64| Vector3::new(self.dir_h.x * h, self.dir_h.y * h, self.sign_z * z);
+        (self.start + along(d_h, d_z), along(s_h, s_z), -along(a_h, a_z))
+    }
+
+    /// Where the stop ends.
+    pub fn end(&self) -> Vector3<f64> {
+        self.at(f64::INFINITY).0
+    }
+
+    /// Advances the stop by `dt`: position, velocity and acceleration setpoints, or `None`
+    /// once the vehicle is meant to be at rest at [`Brake::end`].
+    pub fn step(&mut self, dt: f64) -> Option<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
+        self.elapsed_s += dt;
+        let t_end = self.horizontal.duration_s().max(self.vertical.duration_s());
+        (self.elapsed_s < t_end).then(|| self.at(self.elapsed_s))
+    }
+}
+
+/// The setpoint of a [`Brake`] step.
+fn braking_sp(pos: Vector3<f64>, vel: Vector3<f64>, acc: Vector3<f64>, yaw: f64) -> TrajectorySetpoint {
+    TrajectorySetpoint { pos_ned: pos, vel_ned: vel, acc_ned: acc, yaw_rad: yaw, yaw_rate_rad_s: 0.0 }
+}
+
+/// Start holding: brake to where the vehicle can stop, then hold there.
+pub fn hold_task(state: &VehicleState, params: &ParamTable) -> Task {
+    let brake = Brake::new(state, params, true);
+    Task::Hold { point: brake.map_or(state.pos_ned, |b| b.end()), yaw: yaw_of(&state.att_frd_to_ned), brake }
 }
 
 /// Start a takeoff to `altitude_m` above `home` (raised to `MIS_TAKEOFF_ALT`).
@@ -103,23 +224,29 @@ pub fn takeoff_task(
     }
 }
 
-/// Start landing where the vehicle can stop.
+/// Start landing: brake horizontally to where the vehicle can stop and descend there (the
+/// landing's descent rate applies from the start).
 pub fn land_task(state: &VehicleState, params: &ParamTable) -> Task {
+    let brake = Brake::new(state, params, false);
     Task::Land {
-        xy: stopping_point(state, params.f(Param::MPC_ACC_HOR)).xy(),
+        xy: brake.map_or(state.pos_ned, |b| b.end()).xy(),
         yaw: yaw_of(&state.att_frd_to_ned),
+        brake,
     }
 }
 
-/// Start a return to `home`; on the ground it just lands (and so disarms).
+/// Start a return to `home`: brake, then climb from where the vehicle stopped; on the ground
+/// it just lands (and so disarms).
 pub fn rtl_task(state: &VehicleState, home: &Vector3<f64>, landed: bool, params: &ParamTable) -> Task {
-    let stop = stopping_point(state, params.f(Param::MPC_ACC_HOR));
-    let climb_z = (home.z - params.f(Param::RTL_RETURN_ALT)).min(state.pos_ned.z);
+    let brake = if landed { None } else { Brake::new(state, params, true) };
+    let stop = brake.map_or(state.pos_ned, |b| b.end());
+    let climb_z = (home.z - params.f(Param::RTL_RETURN_ALT)).min(stop.z);
     Task::Rtl {
         phase: if landed { RtlPhase::Land } else { RtlPhase::Climb },
-        carrot: Carrot::at(Vector3::new(stop.x, stop.y, state.pos_ned.z)),
+        carrot: Carrot::at(stop),
         goal: Vector3::new(stop.x, stop.y, climb_z),
         yaw: yaw_of(&state.att_frd_to_ned),
+        brake,
     }
 }
 
@@ -260,7 +387,15 @@ impl Task {
             event: None,
         };
         match self {
-            Task::Hold { point, yaw } => out.sp = TrajectorySetpoint::hold(*point, *yaw),
+            Task::Hold { point, yaw, brake } => {
+                out.sp = match brake.as_mut().and_then(|b| b.step(dt_s)) {
+                    Some((pos, vel, acc)) => braking_sp(pos, vel, acc, *yaw),
+                    None => {
+                        *brake = None;
+                        TrajectorySetpoint::hold(*point, *yaw)
+                    }
+                };
+            }
             Task::Takeoff { target, carrot, yaw } => {
                 let speed = params.f(Param::MPC_TKO_SPEED);
                 out.taking_off = true;
@@ -295,11 +430,28 @@ impl Task {
                     out.event = Some(NavEvent::TakeoffDone { hold_point: *target, yaw: *yaw });
                 }
             }
-            Task::Land { xy, yaw } => {
+            Task::Land { xy, yaw, brake } => {
                 out.sp = landing_sp(*xy, *yaw, state, home, params);
                 out.landing = true;
+                match brake.as_mut().and_then(|b| b.step(dt_s)) {
+                    Some((pos, vel, acc)) => {
+                        (out.sp.pos_ned.x, out.sp.pos_ned.y) = (pos.x, pos.y);
+                        (out.sp.vel_ned.x, out.sp.vel_ned.y) = (vel.x, vel.y);
+                        (out.sp.acc_ned.x, out.sp.acc_ned.y) = (acc.x, acc.y);
+                    }
+                    None => *brake = None,
+                }
             }
-            Task::Rtl { phase, carrot, goal, yaw } => {
+            Task::Rtl { brake: brake @ Some(_), yaw, .. } => {
+                match brake.as_mut().and_then(|b| b.step(dt_s)) {
+                    Some((pos, vel, acc)) => out.sp = braking_sp(pos, vel, acc, *yaw),
+                    None => {
+                        *brake = None;
+                        return self.step(dt_s, t_s, on_ground, state, home, offboard, params);
+                    }
+                }
+            }
+            Task::Rtl { phase, carrot, goal, yaw, brake: None } => {
                 let (next, (vel, acc)) = rtl_step(phase, carrot, goal, dt_s, t_s, state, home, params);
                 if let Some(p) = next {
                     *phase = p;
@@ -472,11 +624,52 @@ mod tests {
     }
 
     #[test]
-    fn stopping_point_is_ahead() {
-        let mut s = VehicleState::at_rest(Vector3::new(0.0, 0.0, -3.0));
-        s.vel_ned = Vector3::new(3.0, 0.0, 0.0);
-        let p = stopping_point(&s, 3.0);
-        assert!((p.x - 1.5).abs() < 1e-9 && p.z == -3.0);
+    fn a_stop_profile_is_continuous_within_its_limits_and_ends_at_rest_where_it_says() {
+        // Long enough to reach the limit (10 m/s at 3 m/s², 4 m/s³) and too short to (1 m/s).
+        for (v0, reaches) in [(10.0, true), (1.0, false)] {
+            let p = StopProfile::new(v0, 3.0, 4.0);
+            assert_eq!(p.peak == 3.0, reaches, "{p:?}");
+            let dt = 1e-4;
+            let (mut d, mut prev) = (0.0, p.at(0.0));
+            let mut t = 0.0;
+            while t < p.duration_s() + 0.1 {
+                t += dt;
+                let now = p.at(t);
+                // Speed integrates to distance, deceleration to the speed lost.
+                d += 0.5 * (prev.1 + now.1) * dt;
+                assert!((now.0 - d).abs() < 1e-6, "distance at {t}: {now:?} vs {d}");
+                assert!((prev.1 - now.1 - 0.5 * (prev.2 + now.2) * dt).abs() < 1e-6, "speed at {t}");
+                assert!(now.2 <= 3.0 + 1e-12 && (now.2 - prev.2).abs() <= 4.0 * dt + 1e-12, "jerk at {t}");
+                prev = now;
+            }
+            assert_eq!(prev, (p.distance_m(), 0.0, 0.0));
+        }
+        // 10 m/s: 0.75 s ramps, 2.58 s at 3 m/s², 4.08 s in all, 20.4 m.
+        let p = StopProfile::new(10.0, 3.0, 4.0);
+        assert!((p.duration_s() - (10.0 / 3.0 + 0.75)).abs() < 1e-12);
+        assert!((p.distance_m() - 5.0 * (10.0 / 3.0 + 0.75)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_brake_follows_the_velocity_and_needs_one() {
+        let p = ParamTable::px4_defaults();
+        let mut s = VehicleState::at_rest(Vector3::new(1.0, 2.0, -3.0));
+        assert_eq!(Brake::new(&s, &p, true), None, "at rest");
+        s.vel_ned = Vector3::new(3.0, -4.0, -1.0);
+        let b = Brake::new(&s, &p, true).unwrap();
+        let e = b.end() - s.pos_ned;
+        // Along the horizontal velocity, and up (climbing).
+        assert!((e.x / e.y + 0.75).abs() < 1e-12 && e.x > 0.0 && e.z < 0.0, "{e}");
+        let flat = Brake::new(&s, &p, false).unwrap();
+        assert_eq!(flat.end().z, s.pos_ned.z, "Land brakes horizontally only");
+        let mut b2 = b;
+        let (pos, vel, acc) = b2.step(1e-3).unwrap();
+        assert!((pos - s.pos_ned).norm() < 0.01 && (vel - s.vel_ned).norm() < 0.01 && acc.norm() < 0.01);
+        let mut steps = 1;
+        while b2.step(1e-3).is_some() {
+            steps += 1;
+        }
+        assert!((1500..3000).contains(&steps), "{steps} ms");
     }
 
     #[test]

@@ -121,6 +121,7 @@ params! {
     MPC_ACC_HOR: F32 = 3.0, [2.0, 15.0], "m/s^2", "Horizontal acceleration of the auto modes' trajectories";
     MPC_ACC_UP_MAX: F32 = 4.0, [2.0, 15.0], "m/s^2", "Upward acceleration of the auto modes' trajectories";
     MPC_ACC_DOWN_MAX: F32 = 3.0, [2.0, 15.0], "m/s^2", "Downward acceleration of the auto modes' trajectories";
+    MPC_JERK_AUTO: F32 = 4.0, [1.0, 80.0], "m/s^3", "Jerk of the auto modes' stops (Hold, Land and Return entered at speed)";
     MPC_ACC_HOR_MAX: F32 = 5.0, [2.0, 15.0], "m/s^2", "Horizontal acceleration of manual Position mode (unused: no manual input)";
     MPC_THR_MIN: F32 = 0.12, [0.05, 0.5], "", "Minimum collective thrust in the air (fraction of maximum)";
     MPC_THR_MAX: F32 = 1.0, [0.0, 1.0], "", "Maximum collective thrust (fraction of maximum)";

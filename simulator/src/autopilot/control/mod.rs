@@ -44,7 +44,8 @@ impl TrajectorySetpoint {
 /// How the current flight mode wants the limits applied.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControlFlags {
-    /// Auto mode: the cruise speed and auto descent rate apply.
+    /// Auto mode: the cruise speed (or the trajectory's own, if faster) and the auto descent
+    /// rate apply.
     pub auto_mode: bool,
     /// The land detector sees ground contact.
     pub ground_contact: bool,
@@ -138,13 +139,19 @@ impl Controller {
         flags: ControlFlags,
     ) -> ControlOutput {
         let max_col = self.mixer.max_collective_n();
-        let (vel_xy_max, vel_dn_max) = if flags.auto_mode {
-            (
-                params.f(Param::MPC_XY_CRUISE).min(params.f(Param::MPC_XY_VEL_MAX)),
-                params.f(Param::MPC_Z_V_AUTO_DN).min(params.f(Param::MPC_Z_VEL_MAX_DN)),
-            )
+        // The auto modes fly at most at the cruise speed, or at their trajectory's own speed
+        // where that is faster (a stop from a faster flight follows its braking profile).
+        let vel_max = params.f(Param::MPC_XY_VEL_MAX);
+        let vel_xy_max = if flags.auto_mode {
+            let ff = sp.vel_ned.xy().norm();
+            params.f(Param::MPC_XY_CRUISE).max(if ff.is_finite() { ff } else { 0.0 }).min(vel_max)
         } else {
-            (params.f(Param::MPC_XY_VEL_MAX), params.f(Param::MPC_Z_VEL_MAX_DN))
+            vel_max
+        };
+        let vel_dn_max = if flags.auto_mode {
+            params.f(Param::MPC_Z_V_AUTO_DN).min(params.f(Param::MPC_Z_VEL_MAX_DN))
+        } else {
+            params.f(Param::MPC_Z_VEL_MAX_DN)
         };
         let thr_min = params.f(Param::MPC_THR_MIN) * max_col;
         let thr_max = params.f(Param::MPC_THR_MAX) * max_col;

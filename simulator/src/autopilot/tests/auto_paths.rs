@@ -83,3 +83,97 @@ fn return_leg_is_smooth_reaches_cruise_speed_and_stops_at_home() {
     assert!(max_change < 0.01, "motor command step {max_change}");
     assert!(f.state().pos_ned.xy().norm() < 0.1, "above home: {}", f.state().pos_ned);
 }
+
+/// Flies offboard at `vel` (NED, m/s) until it settles, then selects `mode`; returns the
+/// vehicle's stopping point as the mode plans it (the brake's end), the farthest it got
+/// along the entry velocity past it (m), the largest horizontal acceleration on the way
+/// (m/s²), where it ended after `settle_s` and the peak altitude change (m).
+fn stop_from(
+    vel: [f64; 3],
+    mode: AutopilotCommand,
+    settle_s: f64,
+) -> (Vector3<f64>, f64, f64, Vector3<f64>, f64) {
+    let mut f = Flight::new();
+    f.airborne();
+    f.offboard(vel_sp(vel));
+    f.run(6.0);
+    let v0 = f.state().vel_ned;
+    let alt0 = f.alt();
+    assert_eq!(f.cmd(mode), CommandOutcome::Accepted);
+    f.stream = None;
+    let planned = match f.ap.task {
+        modes::Task::Hold { point, .. } => point,
+        modes::Task::Land { xy, .. } => Vector3::new(xy.x, xy.y, f.state().pos_ned.z),
+        modes::Task::Rtl { carrot, .. } => carrot.pos,
+        t => panic!("{t:?}"),
+    };
+    let dir = v0.xy().normalize();
+    let (mut farthest, mut max_acc, mut max_dalt) = (f64::NEG_INFINITY, 0.0_f64, 0.0_f64);
+    let mut prev_v = v0;
+    let t0 = f.t();
+    while f.t() - t0 < settle_s && f.status().armed {
+        f.step();
+        let s = *f.state();
+        farthest = farthest.max((s.pos_ned.xy() - planned.xy()).dot(&dir));
+        if f.alt() > 0.3 {
+            // (Not the touchdown's friction.)
+            max_acc = max_acc.max(((s.vel_ned - prev_v) / DT).xy().norm());
+        }
+        max_dalt = max_dalt.max(f.alt() - alt0);
+        prev_v = s.vel_ned;
+    }
+    eprintln!(
+        "{mode:?} from {v0:.2?}: planned stop {planned:.2?}, farthest {farthest:.3} m past it, peak horizontal acceleration {max_acc:.2} m/s², ended at {:.2?}, peak climb {max_dalt:.2} m",
+        f.state().pos_ned
+    );
+    (planned, farthest, max_acc, f.state().pos_ned, max_dalt)
+}
+
+// Measured: Hold from 2.0 / 4.9 / 7.7 / 11.1 m/s goes 0.26 / 0.69 / 1.20 / 1.88 m past its
+// stopping point (the velocity integrator still holds the drag it compensated at speed) and
+// comes back to it, braking at no more than 2.6 / 3.0 / 3.1 / 3.4 m/s²; Land from 9.4 m/s
+// touches down 1.55 m past it, braking at 3.3 m/s². When the setpoint jumped to the stopping
+// point instead, Hold went 0.55 m past it from 2 m/s and 0.9 m from 5 m/s, braking at up to
+// 6.5 m/s² from 11.65 m/s, and Land 1.27 m at 6.1 m/s².
+
+#[test]
+fn hold_entered_at_speed_brakes_to_its_stopping_point() {
+    let acc_hor = ParamTable::px4_defaults().f(Param::MPC_ACC_HOR);
+    for speed in [2.0, 5.0, 12.0] {
+        let (planned, farthest, max_acc, end, _) =
+            stop_from([speed, 0.0, 0.0], AutopilotCommand::SetMode(Px4Mode::AutoLoiter), 20.0);
+        assert!(max_acc < 1.25 * acc_hor, "{speed} m/s: braked at {max_acc} m/s²");
+        assert!(farthest < 0.2 * speed, "{speed} m/s: {farthest} m past the stopping point");
+        assert!((end - planned).norm() < 0.1, "{speed} m/s: holds {end} for {planned}");
+    }
+}
+
+#[test]
+fn land_and_return_entered_at_speed_brake_first() {
+    let acc_hor = ParamTable::px4_defaults().f(Param::MPC_ACC_HOR);
+    let (planned, farthest, max_acc, end, _) = stop_from([10.0, 0.0, 0.0], AutopilotCommand::Land, 30.0);
+    assert!(max_acc < 1.25 * acc_hor && farthest < 2.0, "land: {farthest} m past, {max_acc} m/s²");
+    assert!((end.xy() - planned.xy()).norm() < 2.0, "lands at {end} for {planned}");
+    let (_, farthest, max_acc, _, _) = stop_from([10.0, 0.0, 0.0], AutopilotCommand::ReturnToLaunch, 6.0);
+    assert!(max_acc < 1.25 * acc_hor && farthest < 2.0, "return: {farthest} m past, {max_acc} m/s²");
+}
+
+#[test]
+fn hold_entered_while_climbing_stops_the_climb_at_its_stopping_point() {
+    let mut f = Flight::new();
+    f.airborne();
+    f.offboard(vel_sp([0.0, 0.0, -3.0]));
+    f.run(4.0);
+    assert_eq!(f.cmd(AutopilotCommand::SetMode(Px4Mode::AutoLoiter)), CommandOutcome::Accepted);
+    f.stream = None;
+    let modes::Task::Hold { point, .. } = f.ap.task else { panic!("{:?}", f.ap.task) };
+    let mut peak = f.alt();
+    for _ in 0..10_000 {
+        f.step();
+        peak = peak.max(f.alt());
+    }
+    eprintln!("hold entered climbing at 3 m/s: peak {:.3} m above the hold point", peak + point.z);
+    // Measured 0.16 m; 1.03 m when the hold point was the altitude the climb was at.
+    assert!(peak + point.z < 0.25, "climbed {} m past the hold point", peak + point.z);
+    assert!((f.state().pos_ned - point).norm() < 0.05, "holds {} for {point}", f.state().pos_ned);
+}
