@@ -128,12 +128,14 @@ impl GateConfig {
         if !(0.0..=30.0).contains(&self.speed_m_s) {
             return Err(bad("speed_m_s", format!("must be within 0..=30 m/s, got {}", self.speed_m_s)));
         }
-        if !(self.half_range_m == 0.0 || (MIN_HALF_RANGE_M..=50.0).contains(&self.half_range_m)) {
+        // The shortest bounce matters only for a gate that moves (a still one never turns).
+        let min_half_range = if self.speed_m_s == 0.0 { 0.0 } else { MIN_HALF_RANGE_M };
+        if !(self.half_range_m == 0.0 || (min_half_range..=50.0).contains(&self.half_range_m)) {
             return Err(bad(
                 "half_range_m",
                 format!(
-                    "must be 0 (a still gate) or within {MIN_HALF_RANGE_M}..=50 m, got {} (a shorter bounce \
-                     turns the gate up to millions of times per step)",
+                    "must be 0 (no bounce) or within {min_half_range}..=50 m, got {} (a shorter bounce \
+                     turns a moving gate up to millions of times per step)",
                     self.half_range_m
                 ),
             ));
@@ -443,6 +445,10 @@ mod tests {
         g.validate(0).expect("no bounce: a still gate");
         g.half_range_m = MIN_HALF_RANGE_M;
         g.validate(0).expect("the shortest bounce");
+        // A gate that does not move never turns: any range will do.
+        let still =
+            GateConfig { speed_m_s: 0.0, half_range_m: 1e-7, phase_m: 0.0, ..GateConfig::at_depth(4.0) };
+        still.validate(0).expect("a still gate with a tiny range");
     }
 
     proptest! {
