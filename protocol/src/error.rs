@@ -43,7 +43,7 @@ pub enum ProtocolError {
     #[error("{format}: message is {len} bytes, shorter than the {min}-byte header")]
     Truncated { format: WireFormat, len: usize, min: usize },
     /// The first four bytes are not the format's magic.
-    #[error("{format}: magic is {found:?}, expected {expected:?}")]
+    #[error("{format}: magic is \"{}\", expected \"{}\"", found.escape_ascii(), expected.escape_ascii())]
     BadMagic { format: WireFormat, found: [u8; 4], expected: [u8; 4] },
     /// A format version this decoder does not read.
     #[error("{format}: version {found} is not supported (this decoder reads version {supported})")]

@@ -194,7 +194,8 @@ impl EventBatchHeader {
     }
 }
 
-/// Bytes an encoded batch of `count` events takes.
+/// Bytes an encoded batch of `count` events takes (it wraps for counts over ~2²⁹ on a
+/// 32-bit target, which could not hold such a batch anyway; decoding checks lengths in u64).
 pub const fn encoded_len(count: usize) -> usize {
     EVENT_BATCH_HEADER_LEN + EVENT_RECORD_LEN * count
 }

@@ -174,7 +174,7 @@ pub fn parse_key(key: &str) -> Result<(VehicleId, Topic), ProtocolError> {
         .and_then(|r| r.strip_prefix('/'))
         .ok_or_else(|| reject("does not start with \"neuronav/\""))?;
     let (id, suffix) = rest.split_once('/').ok_or_else(|| reject("has no topic after the vehicle id"))?;
-    let vehicle = VehicleId::new(id)?;
+    let vehicle = VehicleId::new(id).map_err(|e| reject(&e.to_string()))?;
     let topic =
         Topic::ALL.into_iter().find(|t| t.suffix() == suffix).ok_or_else(|| reject("unknown topic"))?;
     Ok((vehicle, topic))
@@ -261,7 +261,10 @@ mod tests {
         assert!(matches!(parse_key("other/x/health"), Err(ProtocolError::UnknownKey { .. })));
         assert!(matches!(parse_key("neuronav/x/nope"), Err(ProtocolError::UnknownKey { .. })));
         assert!(matches!(parse_key("neuronav/x"), Err(ProtocolError::UnknownKey { .. })));
-        assert!(matches!(parse_key("neuronav/*/health"), Err(ProtocolError::InvalidVehicleId { .. })));
+        // A bad id names the key it came from and why.
+        let err = parse_key("neuronav/*/health").unwrap_err();
+        assert!(matches!(&err, ProtocolError::UnknownKey { key, .. } if key == "neuronav/*/health"), "{err}");
+        assert!(err.to_string().contains('*'), "{err}");
     }
 
     #[test]
@@ -301,7 +304,7 @@ mod tests {
         assert!(serde_json::from_str::<VehicleId>("\"@sim\"").is_err());
         assert!(matches!(
             parse_key("neuronav/@sim/status"),
-            Err(ProtocolError::InvalidVehicleId { id, .. }) if id == "@sim"
+            Err(ProtocolError::UnknownKey { key, reason }) if key == "neuronav/@sim/status" && reason.contains("@sim")
         ));
     }
 

@@ -53,7 +53,8 @@ pub trait MonitorMessage: Serialize + DeserializeOwned {
     const TOPIC: Topic;
 }
 
-/// An axis-aligned box in image pixels; `x` to the right, `y` down, `min <= max`. The
+/// An axis-aligned box in image pixels; `x` to the right, `y` down, `min <= max` (the
+/// producer's promise: decoding checks only that the numbers are finite). The
 /// coordinates are those of pixel areas: pixel `(col, row)` (an event's `(x, y)`) covers
 /// `[col, col + 1) × [row, row + 1)`, so the whole image is `(0, 0)`–`(width, height)` and the
 /// box of a set of pixels runs from their smallest index to their largest index + 1. (Camera
@@ -121,7 +122,7 @@ pub struct GateEstimate {
     pub bbox_px: Option<BBoxPx>,
     /// Gate centre in the image; `None` when not detected.
     pub center_px: Option<[f64; 2]>,
-    /// Detection confidence, `0..=1`.
+    /// Detection confidence, `0..=1` (the producer's promise; not checked on decoding).
     pub confidence: f64,
     /// Output spikes of the detector behind this estimate.
     pub spike_count: u64,

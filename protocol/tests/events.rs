@@ -121,6 +121,7 @@ fn header_rules_are_enforced() {
     let recs = &GOOD_RECORDS;
     let e = parse_err(&raw(RawHeader { magic: *b"NVDP", ..GOOD }, recs));
     assert!(matches!(e, ProtocolError::BadMagic { found, .. } if &found == b"NVDP"), "{e}");
+    assert!(e.to_string().contains("\"NVDP\", expected \"NVEV\""), "readable magic: {e}");
     let e = parse_err(&raw(RawHeader { version: 2, ..GOOD }, recs));
     assert!(matches!(e, ProtocolError::UnsupportedVersion { found: 2, supported: 1, .. }));
     for header_len in [0, 31, 33, 64] {

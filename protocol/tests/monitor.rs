@@ -12,9 +12,14 @@ use neuronav_protocol::monitor::{
 use proptest::prelude::*;
 use serde::de::DeserializeOwned;
 
-/// Every finite f64, including subnormals and both zeros.
+/// Every finite f64, of either sign, including subnormals and both zeros (without a sign
+/// flag proptest draws positive values only).
 fn f() -> impl Strategy<Value = f64> {
-    prop::num::f64::NORMAL | prop::num::f64::SUBNORMAL | prop::num::f64::ZERO
+    prop::num::f64::POSITIVE
+        | prop::num::f64::NEGATIVE
+        | prop::num::f64::NORMAL
+        | prop::num::f64::SUBNORMAL
+        | prop::num::f64::ZERO
 }
 
 fn v3() -> impl Strategy<Value = [f64; 3]> {
