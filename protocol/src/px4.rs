@@ -37,7 +37,9 @@ pub mod type_mask {
     pub const AX_IGNORE: u16 = 64;
     pub const AY_IGNORE: u16 = 128;
     pub const AZ_IGNORE: u16 = 256;
-    /// Interpret acceleration fields as force (not supported by PX4 or the simulator).
+    /// Interpret acceleration fields as force: PX4 (and the simulator) refuse it with the
+    /// acceleration used and ignore it otherwise (it is set in the widely copied
+    /// velocity-only mask 0xFC7).
     pub const FORCE_SET: u16 = 512;
     pub const YAW_IGNORE: u16 = 1024;
     pub const YAW_RATE_IGNORE: u16 = 2048;
@@ -58,8 +60,12 @@ pub mod type_mask {
     pub const POSITION_YAW: u16 = VELOCITY_IGNORE | ACCELERATION_IGNORE | YAW_RATE_IGNORE;
 }
 
-/// `MAV_FRAME_LOCAL_NED`, the only frame offboard setpoints are accepted in.
+/// `MAV_FRAME_LOCAL_NED`: offboard setpoints in the local NED frame.
 pub const MAV_FRAME_LOCAL_NED: u8 = 1;
+/// `MAV_FRAME_BODY_NED`: offboard velocity and acceleration in the vehicle's body frame
+/// (forward, right, down), rotated into local NED by the current attitude, as PX4 does
+/// (MAVSDK's `set_velocity_body`).
+pub const MAV_FRAME_BODY_NED: u8 = 8;
 
 /// `base_mode` flag: custom mode enabled.
 pub const BASE_MODE_CUSTOM_MODE_ENABLED: u8 = 1;
@@ -158,14 +164,21 @@ impl Px4Mode {
             .ok_or(ProtocolError::UnknownPx4Mode { main, sub })
     }
 
-    /// Mode from a HEARTBEAT `custom_mode`. The low 16 bits must be zero.
+    /// Mode from a HEARTBEAT `custom_mode`. The low 16 bits must be zero. Unlike
+    /// [`Px4Mode::from_main_sub`] the sub mode counts everywhere: a HEARTBEAT reports what
+    /// the vehicle flies, and PX4 reports modes this enum does not name with a sub mode
+    /// outside AUTO (POSCTL sub 1 is Orbit, sub 2 Position Slow), which are rejected rather
+    /// than read as POSCTL.
     pub fn from_custom_mode(custom_mode: u32) -> Result<Px4Mode, ProtocolError> {
         if custom_mode & 0xFFFF != 0 {
             return Err(ProtocolError::InvalidCustomMode { custom_mode });
         }
         let main = ((custom_mode >> 16) & 0xFF) as u8;
         let sub = ((custom_mode >> 24) & 0xFF) as u8;
-        Px4Mode::from_main_sub(main, sub)
+        Px4Mode::ALL
+            .into_iter()
+            .find(|m| m.main_sub() == (main, sub))
+            .ok_or(ProtocolError::UnknownPx4Mode { main, sub })
     }
 
     /// The name PX4 and QGroundControl show (`"OFFBOARD"`, `"AUTO.LOITER"`, ...), also the
@@ -222,8 +235,13 @@ mod tests {
         assert!(Px4Mode::from_main_sub(4, 0).is_err());
         assert!(Px4Mode::from_main_sub(99, 0).is_err());
         assert!(Px4Mode::from_custom_mode(393_216 | 1).is_err());
-        // Outside AUTO the sub mode is ignored, as PX4 does.
+        // Outside AUTO the sub mode of DO_SET_MODE is ignored, as PX4 does; a HEARTBEAT's
+        // counts (PX4's Orbit is POSCTL with sub mode 1).
         assert_eq!(Px4Mode::from_main_sub(6, 3).unwrap(), Px4Mode::Offboard);
+        assert_eq!(
+            Px4Mode::from_custom_mode(Px4Mode::Posctl.custom_mode() | 1 << 24),
+            Err(ProtocolError::UnknownPx4Mode { main: 3, sub: 1 })
+        );
     }
 
     #[test]

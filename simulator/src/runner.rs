@@ -75,6 +75,10 @@ impl AutopilotPort for Sim {
     fn set_param(&mut self, name: &str, value: ParamValue) -> Result<ParamValue, ParamError> {
         self.autopilot_mut().params_mut().set(name, value)
     }
+
+    fn att_frd_to_ned(&self) -> nalgebra::UnitQuaternion<f64> {
+        self.state().att_frd_to_ned
+    }
 }
 
 /// The MAVLink boundary's view of the simulation now.

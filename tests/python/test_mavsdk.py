@@ -1,7 +1,8 @@
 """MAVSDK 4.1.0 (the native binding, asyncio API) flying the real neuronav-sim process.
 
 This is the path a MAVSDK user takes against a PX4 SITL: connect on the API link, wait for
-the autopilot, check health, arm, take off, fly offboard velocity setpoints, stop, land.
+the autopilot, check health, arm, take off, fly offboard velocity setpoints (local NED,
+then body frame), stop, land.
 Real time only: MAVSDK's timeouts and retries assume it.
 """
 
@@ -12,7 +13,7 @@ import asyncio
 import pytest
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
-from mavsdk.asyncio.plugins.offboard import OffboardAsync, OffboardError, VelocityNedYaw
+from mavsdk.asyncio.plugins.offboard import OffboardAsync, OffboardError, VelocityBodyYawspeed, VelocityNedYaw
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 STEP_S = 0.1
@@ -89,6 +90,20 @@ async def flight(api_port: int):
         assert p.down_m == pytest.approx(start.down_m, abs=0.3), "altitude held"
         mode = await telemetry.flight_mode()
         assert mode.name == "OFFBOARD"
+
+        # Body-frame velocity (MAV_FRAME_BODY_NED), as MAVSDK's own offboard examples fly:
+        # facing North (yaw 0 above), 1 m/s forward is 1 m/s North.
+        await offboard.set_velocity_body(VelocityBodyYawspeed(1.0, 0.0, 0.0, 0.0))
+        north0 = (await position(telemetry)).north_m
+
+        async def moved_north():
+            return (await position(telemetry)).north_m - north0 > 2.0
+
+        await until("2 m north at 1 m/s forward", moved_north, 20)
+        vel = (await telemetry.position_velocity_ned()).velocity
+        assert vel.north_m_s == pytest.approx(1.0, abs=0.2)
+        assert abs(vel.east_m_s) < 0.2
+        assert (await telemetry.flight_mode()).name == "OFFBOARD", "the body-frame stream keeps offboard"
 
         await offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
 

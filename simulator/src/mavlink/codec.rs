@@ -36,7 +36,8 @@ pub struct DecodeCounters {
 }
 
 impl DecodeCounters {
-    /// Total number of rejected candidates and stray bytes, for a quick health figure.
+    /// Total number of rejected candidate frames (not the stray bytes between frames, which
+    /// `garbage_bytes` counts), for a quick health figure.
     pub fn rejected(&self) -> u64 {
         self.bad_crc + self.unknown_messages + self.malformed + self.truncated
     }

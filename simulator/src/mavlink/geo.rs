@@ -1,8 +1,10 @@
 //! Flat-earth conversion between the simulator's local NED frame and WGS-84 coordinates.
 //!
 //! The local frame's origin is pinned to a configurable geodetic home; positions within a
-//! few kilometres are mapped with the equirectangular (flat-earth) approximation PX4 itself
-//! uses for small offsets. This is a MAVLink-boundary helper, not a geodesy library.
+//! few kilometres are mapped with the equirectangular (flat-earth) approximation on the
+//! WGS-84 equatorial radius. PX4's map projection is azimuthal equidistant on a 6371 km
+//! sphere: within a few kilometres the two differ by about 0.1 % of the offset (1 m at
+//! 1 km). This is a MAVLink-boundary helper, not a geodesy library.
 
 use nalgebra::Vector3;
 

@@ -9,6 +9,7 @@ use mavlink::dialects::common::{
     COMMAND_ACK_DATA, MISSION_ACK_DATA, MISSION_COUNT_DATA, MavCmd, MavMessage, MavMissionResult, MavResult,
 };
 use mavlink::{MavHeader, Message};
+use nalgebra::UnitQuaternion;
 use tracing::debug;
 
 use super::codec::Decoded;
@@ -27,6 +28,8 @@ pub trait AutopilotPort {
     fn set_offboard_setpoint(&mut self, sp: OffboardSetpoint);
     fn params(&self) -> &ParamTable;
     fn set_param(&mut self, name: &str, value: ParamValue) -> Result<ParamValue, ParamError>;
+    /// The vehicle's attitude now (body FRD to local NED), for body-frame setpoints.
+    fn att_frd_to_ned(&self) -> UnitQuaternion<f64>;
 }
 
 /// A reply to send on the link the request came from.
@@ -165,16 +168,18 @@ impl Handler {
                 debug!(custom_mode = m.custom_mode, ?outcome, "SET_MODE");
                 out.push(ack(header, MavCmd::MAV_CMD_DO_SET_MODE, mav_result(&outcome)));
             }
-            MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => match setpoint_from_local_ned(&sp) {
-                Ok(setpoint) => {
-                    self.counters.setpoints_accepted += 1;
-                    port.set_offboard_setpoint(setpoint);
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
+                match setpoint_from_local_ned(&sp, &port.att_frd_to_ned()) {
+                    Ok(setpoint) => {
+                        self.counters.setpoints_accepted += 1;
+                        port.set_offboard_setpoint(setpoint);
+                    }
+                    Err(reason) => {
+                        self.counters.setpoints_rejected += 1;
+                        debug!(?reason, "setpoint rejected");
+                    }
                 }
-                Err(reason) => {
-                    self.counters.setpoints_rejected += 1;
-                    debug!(?reason, "setpoint rejected");
-                }
-            },
+            }
             MavMessage::PARAM_REQUEST_LIST(_) => {
                 self.counters.param_requests += 1;
                 let table = port.params();
@@ -272,13 +277,16 @@ impl Handler {
                 148 => (MavResult::MAV_RESULT_ACCEPTED, Some(Reply::AutopilotVersion)),
                 id => match Stream::from_message_id(id) {
                     Some(s) => (MavResult::MAV_RESULT_ACCEPTED, Some(Reply::Stream(s))),
-                    None => (MavResult::MAV_RESULT_UNSUPPORTED, None),
+                    // PX4 denies a message it has no stream for.
+                    None => (MavResult::MAV_RESULT_DENIED, None),
                 },
             },
             CommandPlan::SetMessageInterval { message_id, interval_us } => {
                 match schedule.set_interval(message_id, interval_us, now_us) {
                     Ok(()) => (MavResult::MAV_RESULT_ACCEPTED, None),
-                    Err(IntervalError::NotStreamed) => (MavResult::MAV_RESULT_UNSUPPORTED, None),
+                    Err(IntervalError::NotStreamed | IntervalError::Heartbeat) => {
+                        (MavResult::MAV_RESULT_FAILED, None)
+                    }
                     Err(IntervalError::BadInterval) => (MavResult::MAV_RESULT_DENIED, None),
                 }
             }

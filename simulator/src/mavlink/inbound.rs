@@ -3,14 +3,17 @@
 //!
 //! The rules are PX4's as MAVSDK, pymavlink and MAVProxy exercise them: unused command
 //! params arrive as NaN (MAVSDK) or 0 (pymavlink); `DO_SET_MODE` carries base, main and sub
-//! mode unpacked; `SET_POSITION_TARGET_LOCAL_NED` is accepted in `MAV_FRAME_LOCAL_NED` with
-//! whole position/velocity/acceleration groups selected by its `type_mask`.
+//! mode unpacked; `SET_POSITION_TARGET_LOCAL_NED` is accepted in `MAV_FRAME_LOCAL_NED`, and
+//! in `MAV_FRAME_BODY_NED` for velocity and acceleration (rotated by the current attitude),
+//! with whole position/velocity/acceleration groups selected by its `type_mask`.
 
 use mavlink::dialects::common::{
     COMMAND_INT_DATA, COMMAND_LONG_DATA, MavCmd, MavFrame, MavResult, SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
-use nalgebra::Vector3;
-use neuronav_protocol::px4::{BASE_MODE_CUSTOM_MODE_ENABLED, MAV_FRAME_LOCAL_NED, Px4Mode, type_mask};
+use nalgebra::{UnitQuaternion, Vector3};
+use neuronav_protocol::px4::{
+    BASE_MODE_CUSTOM_MODE_ENABLED, MAV_FRAME_BODY_NED, MAV_FRAME_LOCAL_NED, Px4Mode, type_mask,
+};
 
 use crate::autopilot::{AutopilotCommand, CommandOutcome, OffboardSetpoint};
 
@@ -158,26 +161,33 @@ pub fn mav_result(outcome: &CommandOutcome) -> MavResult {
 /// Why a `SET_POSITION_TARGET_LOCAL_NED` was not turned into a setpoint.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SetpointReject {
-    /// Only `MAV_FRAME_LOCAL_NED` is supported.
+    /// Only `MAV_FRAME_LOCAL_NED` and (without position) `MAV_FRAME_BODY_NED` are supported.
     Frame(u8),
-    /// The mask selects part of a position/velocity/acceleration group, force, or nothing.
+    /// The mask selects part of a position/velocity/acceleration group, force with the
+    /// acceleration, or nothing.
     Mask(u16),
     /// A selected field is NaN or infinite.
     NotFinite,
 }
 
-/// Converts a `SET_POSITION_TARGET_LOCAL_NED` into an [`OffboardSetpoint`].
+/// Converts a `SET_POSITION_TARGET_LOCAL_NED` into an [`OffboardSetpoint`] in local NED;
+/// `att_frd_to_ned` is the vehicle's attitude now, which turns a `MAV_FRAME_BODY_NED`
+/// velocity or acceleration into local NED (as PX4 does, once, when the message arrives).
 ///
 /// Each of position, velocity and acceleration is used only as a whole (all three axis
-/// bits clear); a group with some axes ignored, `FORCE_SET`, or a mask that selects nothing
-/// to track is refused, as is any selected field that is not finite.
+/// bits clear); a group with some axes ignored, `FORCE_SET` with the acceleration used, a
+/// position in the body frame, or a mask that selects nothing to track is refused, as is
+/// any selected field that is not finite. PX4 also takes single axes; this does not.
 pub fn setpoint_from_local_ned(
     m: &SET_POSITION_TARGET_LOCAL_NED_DATA,
+    att_frd_to_ned: &UnitQuaternion<f64>,
 ) -> Result<OffboardSetpoint, SetpointReject> {
     let frame = m.coordinate_frame as u8;
-    if frame != MAV_FRAME_LOCAL_NED {
-        return Err(SetpointReject::Frame(frame));
-    }
+    let body = match frame {
+        MAV_FRAME_LOCAL_NED => false,
+        MAV_FRAME_BODY_NED => true,
+        _ => return Err(SetpointReject::Frame(frame)),
+    };
     let mask = m.type_mask.bits();
     let group = |bits: u16, v: [f32; 3]| -> Result<Option<Vector3<f64>>, SetpointReject> {
         match mask & bits {
@@ -192,12 +202,19 @@ pub fn setpoint_from_local_ned(
             _ => Err(SetpointReject::Mask(mask)),
         }
     };
-    if mask & type_mask::FORCE_SET != 0 {
+    let pos_ned = group(type_mask::POSITION_IGNORE, [m.x, m.y, m.z])?;
+    let mut vel_ned = group(type_mask::VELOCITY_IGNORE, [m.vx, m.vy, m.vz])?;
+    let mut accel_ned = group(type_mask::ACCELERATION_IGNORE, [m.afx, m.afy, m.afz])?;
+    if mask & type_mask::FORCE_SET != 0 && accel_ned.is_some() {
         return Err(SetpointReject::Mask(mask));
     }
-    let pos_ned = group(type_mask::POSITION_IGNORE, [m.x, m.y, m.z])?;
-    let vel_ned = group(type_mask::VELOCITY_IGNORE, [m.vx, m.vy, m.vz])?;
-    let accel_ned = group(type_mask::ACCELERATION_IGNORE, [m.afx, m.afy, m.afz])?;
+    if body {
+        if pos_ned.is_some() {
+            return Err(SetpointReject::Frame(frame));
+        }
+        vel_ned = vel_ned.map(|v| att_frd_to_ned * v);
+        accel_ned = accel_ned.map(|a| att_frd_to_ned * a);
+    }
     if pos_ned.is_none() && vel_ned.is_none() && accel_ned.is_none() {
         return Err(SetpointReject::Mask(mask));
     }

@@ -1,7 +1,10 @@
 //! One MAVLink link over UDP: a socket bound to a fixed local port, PX4 SITL style.
 //!
 //! The autopilot *sends first*, to the configured remote address, and from then on answers
-//! whoever last talked to it (as PX4's UDP links do). Reading is non-blocking and drains
+//! whoever last sent it valid MAVLink. (PX4's UDP links lock onto their first sender
+//! instead. Here a client restarted on another port takes the link over at once; two clients
+//! sending on one link make its streams alternate between them, so give each its own link.)
+//! Reading is non-blocking and drains
 //! the socket's queue (the kernel buffer is the bound); every datagram is decoded by
 //! [`codec::decode_datagram`] and handed to the [`Handler`]. Outgoing messages are encoded
 //! as MAVLink 2 from the autopilot's system/component, with this link's sequence numbers.

@@ -3,7 +3,7 @@
 
 use mavlink::MavHeader;
 use mavlink::dialects::common::*;
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 use neuronav_protocol::px4::{Px4Mode, type_mask};
 
 use super::codec::Decoded;
@@ -42,20 +42,57 @@ fn setpoint(mask: u16, frame: MavFrame) -> SET_POSITION_TARGET_LOCAL_NED_DATA {
     }
 }
 
+/// A level vehicle facing North.
+fn level() -> UnitQuaternion<f64> {
+    UnitQuaternion::identity()
+}
+
+#[test]
+fn body_frame_velocity_is_rotated_by_the_attitude_and_force_is_ignored_without_acceleration() {
+    // MAVSDK's set_velocity_body: velocity and yaw rate in MAV_FRAME_BODY_NED (0x5C7).
+    // Deprecated in the MAVLink spec (for BODY_FRD), but what MAVSDK and PX4 use.
+    #[allow(deprecated)]
+    let body = MavFrame::MAV_FRAME_BODY_NED;
+    let mask = type_mask::VELOCITY_ONLY & !type_mask::YAW_RATE_IGNORE;
+    let facing_east = UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_2);
+    let sp = setpoint_from_local_ned(&setpoint(mask, body), &facing_east).unwrap();
+    // Forward 0.5, right -0.5, down 0.1 → East 0.5, North 0.5, down 0.1.
+    let v = sp.vel_ned.unwrap();
+    assert!((v - Vector3::new(0.5, 0.5, f64::from(0.1f32))).norm() < 1e-6, "{v}");
+    assert_eq!(sp.yaw_rate_rad_s, Some(f64::from(0.2f32)));
+    // A position makes no sense in the body frame.
+    let pos = setpoint(type_mask::POSITION_YAW, body);
+    assert_eq!(setpoint_from_local_ned(&pos, &facing_east), Err(SetpointReject::Frame(8)));
+    // The velocity-only mask scripts copy from DroneKit (0xFC7) has FORCE_SET with the
+    // acceleration ignored: PX4 flies it.
+    let dronekit = 0b0000_1111_1100_0111;
+    let sp = setpoint_from_local_ned(&setpoint(dronekit, body), &level()).unwrap();
+    assert_eq!(sp.vel_ned, Some(Vector3::new(0.5, -0.5, f64::from(0.1f32))));
+    // Force with the acceleration used is refused.
+    let force_acc = type_mask::POSITION_IGNORE | type_mask::VELOCITY_IGNORE | type_mask::FORCE_SET;
+    assert!(matches!(
+        setpoint_from_local_ned(&setpoint(force_acc, MavFrame::MAV_FRAME_LOCAL_NED), &level()),
+        Err(SetpointReject::Mask(_))
+    ));
+}
+
 #[test]
 fn mavsdk_velocity_yaw_mask_gives_velocity_and_yaw() {
     let sp =
-        setpoint_from_local_ned(&setpoint(type_mask::VELOCITY_YAW, MavFrame::MAV_FRAME_LOCAL_NED)).unwrap();
+        setpoint_from_local_ned(&setpoint(type_mask::VELOCITY_YAW, MavFrame::MAV_FRAME_LOCAL_NED), &level())
+            .unwrap();
     assert_eq!(sp.vel_ned, Some(Vector3::new(0.5, -0.5, f64::from(0.1f32))));
     assert_eq!(sp.yaw_rad, Some(f64::from(0.7f32)));
     assert_eq!((sp.pos_ned, sp.accel_ned, sp.yaw_rate_rad_s), (None, None, None));
 
     let sp =
-        setpoint_from_local_ned(&setpoint(type_mask::VELOCITY_ONLY, MavFrame::MAV_FRAME_LOCAL_NED)).unwrap();
+        setpoint_from_local_ned(&setpoint(type_mask::VELOCITY_ONLY, MavFrame::MAV_FRAME_LOCAL_NED), &level())
+            .unwrap();
     assert!(sp.vel_ned.is_some() && sp.yaw_rad.is_none());
 
     let sp =
-        setpoint_from_local_ned(&setpoint(type_mask::POSITION_YAW, MavFrame::MAV_FRAME_LOCAL_NED)).unwrap();
+        setpoint_from_local_ned(&setpoint(type_mask::POSITION_YAW, MavFrame::MAV_FRAME_LOCAL_NED), &level())
+            .unwrap();
     assert_eq!(sp.pos_ned, Some(Vector3::new(1.0, 2.0, -3.0)));
     assert!(sp.vel_ned.is_none());
 }
@@ -65,22 +102,31 @@ fn partial_groups_force_empty_masks_other_frames_and_nan_are_refused() {
     let local = MavFrame::MAV_FRAME_LOCAL_NED;
     // vx, vy used but vz ignored: a partial velocity group.
     let partial = type_mask::VELOCITY_ONLY | type_mask::VZ_IGNORE;
-    assert_eq!(setpoint_from_local_ned(&setpoint(partial, local)), Err(SetpointReject::Mask(partial)));
-    let force = type_mask::VELOCITY_ONLY | type_mask::FORCE_SET;
-    assert!(matches!(setpoint_from_local_ned(&setpoint(force, local)), Err(SetpointReject::Mask(_))));
-    let nothing = type_mask::POSITION_IGNORE | type_mask::VELOCITY_IGNORE | type_mask::ACCELERATION_IGNORE;
-    assert!(matches!(setpoint_from_local_ned(&setpoint(nothing, local)), Err(SetpointReject::Mask(_))));
     assert_eq!(
-        setpoint_from_local_ned(&setpoint(type_mask::VELOCITY_ONLY, MavFrame::MAV_FRAME_BODY_FRD)),
+        setpoint_from_local_ned(&setpoint(partial, local), &level()),
+        Err(SetpointReject::Mask(partial))
+    );
+    let force = type_mask::POSITION_IGNORE | type_mask::VELOCITY_IGNORE | type_mask::FORCE_SET;
+    assert!(matches!(
+        setpoint_from_local_ned(&setpoint(force, local), &level()),
+        Err(SetpointReject::Mask(_))
+    ));
+    let nothing = type_mask::POSITION_IGNORE | type_mask::VELOCITY_IGNORE | type_mask::ACCELERATION_IGNORE;
+    assert!(matches!(
+        setpoint_from_local_ned(&setpoint(nothing, local), &level()),
+        Err(SetpointReject::Mask(_))
+    ));
+    assert_eq!(
+        setpoint_from_local_ned(&setpoint(type_mask::VELOCITY_ONLY, MavFrame::MAV_FRAME_BODY_FRD), &level()),
         Err(SetpointReject::Frame(12))
     );
     let mut nan = setpoint(type_mask::VELOCITY_ONLY, local);
     nan.vx = f32::NAN;
-    assert_eq!(setpoint_from_local_ned(&nan), Err(SetpointReject::NotFinite));
+    assert_eq!(setpoint_from_local_ned(&nan, &level()), Err(SetpointReject::NotFinite));
     // NaN yaw with the yaw bit clear is "no yaw", as in PX4.
     let mut nan_yaw = setpoint(type_mask::VELOCITY_YAW, local);
     nan_yaw.yaw = f32::NAN;
-    assert_eq!(setpoint_from_local_ned(&nan_yaw).unwrap().yaw_rad, None);
+    assert_eq!(setpoint_from_local_ned(&nan_yaw, &level()).unwrap().yaw_rad, None);
 }
 
 fn long(command: MavCmd, params: [f32; 7]) -> CommandRequest {
@@ -380,11 +426,14 @@ fn set_message_interval_and_request_message_use_the_link_schedule() {
     assert_eq!(b.schedule.interval_of(super::streams::Stream::ExtendedSysState), Some(100_000));
     let r =
         b.command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, [9999.0, 100_000.0, 0.0, 0.0, 0.0, 0.0, 0.0], (1, 1));
-    assert_eq!(ack_of(&r).result, MavResult::MAV_RESULT_UNSUPPORTED);
+    assert_eq!(ack_of(&r).result, MavResult::MAV_RESULT_FAILED, "PX4: no such stream");
+    let r = b.command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, [0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0], (1, 1));
+    assert_eq!(ack_of(&r).result, MavResult::MAV_RESULT_FAILED, "the HEARTBEAT stays on");
+    assert_eq!(b.schedule.interval_of(super::streams::Stream::Heartbeat), Some(1_000_000));
     let r = b.command(MavCmd::MAV_CMD_REQUEST_MESSAGE, [242.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], (1, 1));
     assert_eq!(r.get(1), Some(&Reply::Stream(super::streams::Stream::HomePosition)));
     let r = b.command(MavCmd::MAV_CMD_REQUEST_MESSAGE, [395.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], (1, 1));
-    assert_eq!(ack_of(&r).result, MavResult::MAV_RESULT_UNSUPPORTED);
+    assert_eq!(ack_of(&r).result, MavResult::MAV_RESULT_DENIED, "PX4: no such stream");
     assert_eq!(r.len(), 1);
 }
 

@@ -101,9 +101,13 @@ pub const MAX_RATE_HZ: f64 = 1000.0;
 /// Why a SET_MESSAGE_INTERVAL was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum IntervalError {
-    /// The message is not one this autopilot streams (PX4: UNSUPPORTED).
+    /// The message is not one this autopilot streams (PX4 answers FAILED).
     NotStreamed,
-    /// The interval is neither −1, 0 nor a positive number (PX4: DENIED).
+    /// The HEARTBEAT may be made faster, not slower than its configured rate nor disabled:
+    /// without it every client drops the vehicle. (PX4 refuses any change with FAILED; a
+    /// faster HEARTBEAT is this simulator's extension, for tests that watch mode changes.)
+    Heartbeat,
+    /// The interval is not a number (NaN).
     BadInterval,
 }
 
@@ -165,8 +169,9 @@ impl StreamSchedule {
         Self { default_us, interval_us: default_us, next_due_us: [start_us; 10] }
     }
 
-    /// `MAV_CMD_SET_MESSAGE_INTERVAL` semantics: `-1` disables, `0` restores the default,
-    /// `> 0` sets the interval in µs (at most [`MAX_INTERVAL_US`]).
+    /// `MAV_CMD_SET_MESSAGE_INTERVAL` semantics, as PX4's: a negative interval disables, `0`
+    /// restores the default, `> 0` sets the interval in µs (at most [`MAX_INTERVAL_US`]); the
+    /// HEARTBEAT only speeds up ([`IntervalError::Heartbeat`]).
     pub fn set_interval(
         &mut self,
         message_id: u32,
@@ -177,15 +182,22 @@ impl StreamSchedule {
             return Err(IntervalError::NotStreamed);
         };
         let i = s.index();
-        let new = if interval_us == -1.0 {
+        let new = if interval_us.is_nan() {
+            return Err(IntervalError::BadInterval);
+        } else if interval_us < 0.0 {
             None
         } else if interval_us == 0.0 {
             self.default_us[i]
-        } else if interval_us.is_finite() && interval_us > 0.0 {
-            Some((interval_us as u64).clamp((1e6 / MAX_RATE_HZ) as u64, MAX_INTERVAL_US))
         } else {
-            return Err(IntervalError::BadInterval);
+            // (+∞ saturates to the longest interval.)
+            Some(
+                (interval_us.min(MAX_INTERVAL_US as f32) as u64)
+                    .clamp((1e6 / MAX_RATE_HZ) as u64, MAX_INTERVAL_US),
+            )
         };
+        if s == Stream::Heartbeat && (new.is_none() || new > self.default_us[i]) {
+            return Err(IntervalError::Heartbeat);
+        }
         self.interval_us[i] = new;
         self.next_due_us[i] = now_us;
         Ok(())
@@ -271,7 +283,23 @@ mod tests {
         assert_eq!(sched.interval_of(Stream::ExtendedSysState), Some(500_000));
         assert_eq!(sched.set_interval(9999, 1000.0, 0), Err(IntervalError::NotStreamed));
         assert_eq!(sched.set_interval(245, f32::NAN, 0), Err(IntervalError::BadInterval));
-        assert_eq!(sched.set_interval(245, -2.0, 0), Err(IntervalError::BadInterval));
+        // Any negative interval disables, as in PX4.
+        assert!(sched.set_interval(245, 100_000.0, 0).is_ok());
+        assert!(sched.set_interval(245, -2.0, 0).is_ok());
+        assert_eq!(sched.interval_of(Stream::ExtendedSysState), None);
+    }
+
+    #[test]
+    fn the_heartbeat_can_be_made_faster_but_never_slower_or_silent() {
+        let mut sched = StreamSchedule::new(&StreamRates::default(), 0);
+        assert_eq!(sched.set_interval(0, -1.0, 0), Err(IntervalError::Heartbeat));
+        assert_eq!(sched.set_interval(0, 86_400e6, 0), Err(IntervalError::Heartbeat));
+        assert_eq!(sched.set_interval(0, 2e6, 0), Err(IntervalError::Heartbeat));
+        assert_eq!(sched.interval_of(Stream::Heartbeat), Some(1_000_000), "unchanged");
+        assert!(sched.set_interval(0, 20_000.0, 0).is_ok());
+        assert_eq!(sched.interval_of(Stream::Heartbeat), Some(20_000));
+        assert!(sched.set_interval(0, 0.0, 0).is_ok());
+        assert_eq!(sched.interval_of(Stream::Heartbeat), Some(1_000_000));
     }
 
     #[test]
