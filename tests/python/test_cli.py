@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import queue
 import subprocess
+import threading
+import time
 
 from conftest import BINARY, DEFAULT_SCENARIO, REPO
 
@@ -47,14 +50,32 @@ def test_shipped_default_config_is_accepted(tmp_path):
          "--zenoh-listen", "tcp/127.0.0.1:0"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True,
     )
+    lines: queue.Queue = queue.Queue()
+
+    def read() -> None:
+        for line in proc.stdout:
+            lines.put(line)
+        lines.put(None)
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
     try:
         out = ""
-        for line in proc.stdout:
+        deadline = time.monotonic() + TIMEOUT_S
+        while "simulation running" not in out:
+            left = deadline - time.monotonic()
+            assert left > 0, f"no 'simulation running' within {TIMEOUT_S} s:\n{out}"
+            try:
+                line = lines.get(timeout=left)
+            except queue.Empty:
+                continue
+            assert line is not None, f"the simulator exited before running:\n{out}"
             out += line
-            if "simulation running" in line:
-                break
         proc.terminate()
-        out += proc.communicate(timeout=TIMEOUT_S)[0]
+        proc.wait(timeout=TIMEOUT_S)
+        reader.join(timeout=TIMEOUT_S)
+        while not lines.empty():
+            out += lines.get() or ""
     finally:
         if proc.poll() is None:
             proc.kill()

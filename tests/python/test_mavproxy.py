@@ -11,9 +11,7 @@ import threading
 import time
 from pathlib import Path
 
-import pytest
-
-pytest.importorskip("MAVProxy", reason="MAVProxy is not installed in this environment")
+import MAVProxy  # noqa: F401  (pinned in requirements.txt: a broken install is a failure, not a skip)
 
 MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
 
@@ -97,7 +95,7 @@ def test_mavproxy_connects_reads_mode_and_parameters(sim, tmp_path):
                     raise
         mark = con.mark()
         con.send("arm throttle")
-        con.expect(r"ARMED", timeout=5, since=mark)
+        con.expect(r"\bARMED", timeout=5, since=mark)  # not the "ARMED" in "DISARMED"
         mark = con.mark()
         con.send("disarm")
         con.expect(r"DISARMED", timeout=5, since=mark)

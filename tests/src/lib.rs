@@ -4,6 +4,7 @@
 //! The binaries are the release builds in `target/release` (override with
 //! `NEURONAV_BIN_DIR`); `scripts/test.sh` builds them before running the tests.
 
+use std::io::Read;
 use std::net::{TcpListener, UdpSocket};
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Output, Stdio};
@@ -32,19 +33,34 @@ pub fn command(name: &str) -> Command {
     cmd
 }
 
-/// Run a short-lived command to completion, killing it after `timeout`.
+/// Run a short-lived command to completion, killing it after `timeout`. Its output is read
+/// while it runs (on threads), so a chatty command cannot fill a pipe and block.
 pub fn run_with_timeout(mut cmd: Command, timeout: Duration) -> Output {
     let child = cmd.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("spawn");
     let mut guard = ChildGuard::new(child);
+    let drain = |mut pipe: Box<dyn Read + Send>| {
+        std::thread::spawn(move || {
+            let mut buf = Vec::new();
+            let _ = pipe.read_to_end(&mut buf);
+            buf
+        })
+    };
+    let stdout = drain(Box::new(guard.child_mut().stdout.take().expect("piped stdout")));
+    let stderr = drain(Box::new(guard.child_mut().stderr.take().expect("piped stderr")));
     let deadline = Instant::now() + timeout;
-    loop {
-        if guard.child_mut().try_wait().expect("try_wait").is_some() {
-            break;
+    let status = loop {
+        if let Some(status) = guard.child_mut().try_wait().expect("try_wait") {
+            break status;
         }
         assert!(Instant::now() < deadline, "command did not finish within {timeout:?}");
         std::thread::sleep(Duration::from_millis(20));
+    };
+    drop(guard.into_inner());
+    Output {
+        status,
+        stdout: stdout.join().expect("stdout reader"),
+        stderr: stderr.join().expect("stderr reader"),
     }
-    guard.into_inner().wait_with_output().expect("collect output")
 }
 
 /// A child process that is killed when dropped, so no test leaves processes behind.
@@ -66,7 +82,8 @@ impl ChildGuard {
     pub fn interrupt(&mut self, timeout: Duration) -> Option<ExitStatus> {
         let child = self.child_mut();
         let pid = child.id().to_string();
-        let _ = Command::new("kill").args(["-INT", &pid]).status();
+        let sent = Command::new("kill").args(["-INT", &pid]).status().expect("run kill -INT (procps)");
+        assert!(sent.success(), "kill -INT {pid}: {sent}");
         let deadline = Instant::now() + timeout;
         while Instant::now() < deadline {
             if let Ok(Some(status)) = child.try_wait() {
