@@ -108,10 +108,12 @@ pub fn decode_datagram(buf: &[u8], counters: &mut DecodeCounters, mut on_item: i
                 i += len;
             }
             Candidate::Unknown(len) => {
-                // Only trust the length if the frame ends where the datagram ends or where
-                // another frame starts; otherwise this was noise that happened to hold a marker.
+                // Its CRC cannot be checked, so only trust the length if the frame ends where
+                // the datagram ends or where another frame starts, and no valid frame starts
+                // inside it; otherwise this was noise that happened to hold a marker.
                 let next = rest.get(len).copied();
-                if matches!(next, None | Some(MAV_STX) | Some(MAV_STX_V2)) {
+                if matches!(next, None | Some(MAV_STX) | Some(MAV_STX_V2)) && !frame_starts_within(rest, len)
+                {
                     counters.unknown_messages += 1;
                     i += len;
                 } else {
@@ -136,6 +138,18 @@ pub fn decode_datagram(buf: &[u8], counters: &mut DecodeCounters, mut on_item: i
         }
     }
     counters.truncated += truncated as u64;
+}
+
+/// Whether a CRC-valid frame starts in `rest[1..len]` (it may run past `len`).
+fn frame_starts_within(rest: &[u8], len: usize) -> bool {
+    (1..len.min(rest.len())).any(|j| {
+        let candidate = match rest[j] {
+            MAV_STX_V2 => examine_v2(&rest[j..]),
+            MAV_STX => examine_v1(&rest[j..]),
+            _ => return false,
+        };
+        matches!(candidate, Candidate::Frame(..) | Candidate::Malformed(_))
+    })
 }
 
 /// Whether `id` is a message of the `common` dialect.

@@ -169,6 +169,22 @@ proptest! {
         prop_assert_eq!(c.frames_ok as usize, items.len());
     }
 
+    /// Noise with frame markers in it (0xFD, 0xFE) makes candidate frames that fail their
+    /// CRC, are cut off or hold an unknown message id; the scan still finds the real frame.
+    #[test]
+    fn a_good_frame_survives_noise_with_markers_in_front(
+        noise in proptest::collection::vec(prop_oneof![Just(0xFDu8), Just(0xFEu8), any::<u8>()], 0..64),
+    ) {
+        let mut buf = noise.clone();
+        let good = encode_v2(gcs(), &arm());
+        buf.extend(&good);
+        let (items, c) = decode(&buf);
+        prop_assert!(items.last().is_some_and(|d| msg(d) == &arm()), "{:?} {:?} good {}", items, c, good.len());
+        prop_assert_eq!(c.frames_ok as usize, items.len());
+        // Every noise byte is garbage or inside a rejected candidate.
+        prop_assert!(c.garbage_bytes <= noise.len() as u64);
+    }
+
     #[test]
     fn a_good_frame_survives_noise_in_front(noise in proptest::collection::vec(0u8..0xF0, 0..64)) {
         let mut buf = noise.clone();

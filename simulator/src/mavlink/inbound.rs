@@ -105,6 +105,8 @@ pub fn plan_command(req: &CommandRequest, home_alt_amsl_m: f64) -> CommandPlan {
         MavCmd::MAV_CMD_DO_FLIGHTTERMINATION if p[0].is_finite() => {
             CommandPlan::Autopilot(AutopilotCommand::FlightTermination { terminate: p[0] > 0.5 })
         }
+        // Known, but its one parameter is not a number: refused, not "unsupported".
+        MavCmd::MAV_CMD_DO_FLIGHTTERMINATION => CommandPlan::Refuse(MavResult::MAV_RESULT_DENIED),
         MavCmd::MAV_CMD_DO_SET_MODE => match mode_from_do_set_mode(p[0], p[1], p[2]) {
             Some(mode) => CommandPlan::Autopilot(AutopilotCommand::SetMode(mode)),
             None => CommandPlan::Refuse(MavResult::MAV_RESULT_DENIED),

@@ -180,6 +180,7 @@ fn commands_map_like_px4_with_nan_and_zero_params() {
     let term = |p1| plan(MavCmd::MAV_CMD_DO_FLIGHTTERMINATION, [p1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
     assert_eq!(term(1.0), CommandPlan::Autopilot(A::FlightTermination { terminate: true }));
     assert_eq!(term(0.0), CommandPlan::Autopilot(A::FlightTermination { terminate: false }));
+    assert_eq!(term(f32::NAN), CommandPlan::Refuse(MavResult::MAV_RESULT_DENIED));
     assert_eq!(plan(MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, nan), CommandPlan::Autopilot(A::ReturnToLaunch));
     // MAVSDK offboard.start() and stop(); pymavlink set_mode('OFFBOARD').
     let mode =
@@ -212,14 +213,15 @@ fn heartbeat_carries_px4_custom_mode_armed_flag_and_state() {
     s.armed = true;
     let MavMessage::HEARTBEAT(hb) = telemetry::heartbeat(&s) else { panic!() };
     assert_eq!(hb.custom_mode, 393_216);
-    assert_eq!(hb.base_mode.bits(), 129);
+    // CUSTOM_MODE_ENABLED | AUTO | GUIDED | STABILIZE | SAFETY_ARMED, as PX4 in OFFBOARD.
+    assert_eq!(hb.base_mode.bits(), 1 | 4 | 8 | 16 | 128);
     assert_eq!(hb.autopilot, MavAutopilot::MAV_AUTOPILOT_PX4);
     assert_eq!(hb.mavtype, MavType::MAV_TYPE_QUADROTOR);
     assert_eq!(hb.system_status, MavState::MAV_STATE_ACTIVE);
     s.armed = false;
     s.mode = Px4Mode::AutoLoiter;
     let MavMessage::HEARTBEAT(hb) = telemetry::heartbeat(&s) else { panic!() };
-    assert_eq!((hb.custom_mode, hb.base_mode.bits()), (50_593_792, 1));
+    assert_eq!((hb.custom_mode, hb.base_mode.bits()), (50_593_792, 1 | 4 | 8 | 16));
     assert_eq!(hb.system_status, MavState::MAV_STATE_STANDBY);
     // As PX4: a low-battery warning leaves a flight active; a failsafe that acts is critical
     // while armed; once landed and disarmed the vehicle is standing by again.

@@ -78,9 +78,35 @@ impl Snapshot {
 /// PX4 firmware version reported in AUTOPILOT_VERSION: v1.15.0, release (type 255).
 pub const FLIGHT_SW_VERSION: u32 = (1 << 24) | (15 << 16) | (0xFF);
 
-/// HEARTBEAT: quadrotor, PX4, custom mode packed as PX4 does, armed flag, system state.
+/// The `base_mode` flags PX4 sets for a mode besides CUSTOM_MODE_ENABLED and SAFETY_ARMED
+/// (`get_mavlink_navigation_mode`): auto modes and offboard are AUTO | STABILIZE | GUIDED,
+/// the manual ones MANUAL_INPUT with STABILIZE (and GUIDED for Position).
+fn mode_flags(mode: Px4Mode) -> u8 {
+    use MavModeFlag as F;
+    let auto =
+        F::MAV_MODE_FLAG_AUTO_ENABLED | F::MAV_MODE_FLAG_STABILIZE_ENABLED | F::MAV_MODE_FLAG_GUIDED_ENABLED;
+    let manual = F::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED;
+    let flags = match mode {
+        Px4Mode::Acro => manual,
+        Px4Mode::Manual | Px4Mode::Stabilized | Px4Mode::Altctl => {
+            manual | F::MAV_MODE_FLAG_STABILIZE_ENABLED
+        }
+        Px4Mode::Posctl => manual | F::MAV_MODE_FLAG_STABILIZE_ENABLED | F::MAV_MODE_FLAG_GUIDED_ENABLED,
+        Px4Mode::AutoReady
+        | Px4Mode::AutoTakeoff
+        | Px4Mode::AutoLoiter
+        | Px4Mode::AutoMission
+        | Px4Mode::AutoRtl
+        | Px4Mode::AutoLand
+        | Px4Mode::Offboard => auto,
+    };
+    flags.bits()
+}
+
+/// HEARTBEAT: quadrotor, PX4, custom mode packed as PX4 does with PX4's `base_mode` flags,
+/// armed flag, system state.
 pub fn heartbeat(s: &Snapshot) -> MavMessage {
-    let mut base = BASE_MODE_CUSTOM_MODE_ENABLED;
+    let mut base = BASE_MODE_CUSTOM_MODE_ENABLED | mode_flags(s.mode);
     if s.armed {
         base |= BASE_MODE_SAFETY_ARMED;
     }
