@@ -273,6 +273,7 @@ impl Runner {
             setpoints = h.setpoints_accepted,
             setpoints_rejected = h.setpoints_rejected,
             param_errors = h.param_errors,
+            param_lists_refused = h.param_lists_refused,
             clock_slips = slips,
             "mavlink counters"
         );

@@ -22,6 +22,10 @@ use crate::autopilot::{
     AutopilotCommand, CommandOutcome, OffboardSetpoint, ParamError, ParamTable, ParamValue,
 };
 
+/// Most replies one datagram's requests may queue: a parameter list is ~100 replies, and one
+/// 64 KB datagram can hold 4 600 list requests.
+pub const MAX_REPLIES_PER_DATAGRAM: usize = 2048;
+
 /// What the endpoint needs from the autopilot side.
 pub trait AutopilotPort {
     fn command(&mut self, cmd: AutopilotCommand) -> CommandOutcome;
@@ -71,6 +75,9 @@ pub struct HandlerCounters {
     pub foreign_target: u64,
     /// Heartbeats from peers (ground stations, companions).
     pub peer_heartbeats: u64,
+    /// PARAM_REQUEST_LISTs not answered: their datagram had already asked for
+    /// [`MAX_REPLIES_PER_DATAGRAM`] replies.
+    pub param_lists_refused: u64,
     /// Mission, fence or rally downloads (answered: empty) and uploads (refused).
     pub mission_requests: u64,
     /// Valid messages the autopilot has no use for.
@@ -92,6 +99,9 @@ impl Handler {
     }
 
     /// Whether a target (system, component) pair addresses this autopilot (0 = broadcast).
+    /// PX4 executes broadcast commands only for a few requests (capabilities, protocol
+    /// version) and answers commands for other systems with FAILED; this simulator, the only
+    /// vehicle on its links, executes broadcast commands and ignores other systems' silently.
     fn for_us(&self, target_system: Option<u8>, target_component: Option<u8>) -> bool {
         let sys_ok = target_system.is_none_or(|t| t == 0 || t == self.system_id);
         let comp_ok = target_component.is_none_or(|t| t == 0 || t == self.component_id);
@@ -183,6 +193,11 @@ impl Handler {
             MavMessage::PARAM_REQUEST_LIST(_) => {
                 self.counters.param_requests += 1;
                 let table = port.params();
+                // One datagram of 14-byte requests would otherwise queue thousands of lists.
+                if out.len() + table.len() > MAX_REPLIES_PER_DATAGRAM {
+                    self.counters.param_lists_refused += 1;
+                    return;
+                }
                 out.extend((0..table.len()).filter_map(|i| param_value_at(table, i)).map(Reply::Message));
             }
             MavMessage::PARAM_REQUEST_READ(r) => {

@@ -465,3 +465,20 @@ fn mission_downloads_get_an_empty_plan_and_uploads_a_refusal() {
     assert_eq!(a.mavtype, MavMissionResult::MAV_MISSION_UNSUPPORTED);
     assert_eq!(b.handler.counters.mission_requests, 3);
 }
+
+#[test]
+fn a_datagram_of_list_requests_queues_a_bounded_number_of_replies() {
+    let mut b = Bench::new();
+    let count = b.sim.autopilot().params().len();
+    let header = MavHeader { system_id: 255, component_id: 190, sequence: 0 };
+    // 4 600 requests, as one 64 KB datagram can hold, handled into one reply list.
+    for _ in 0..4600 {
+        let msg =
+            MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA { target_system: 1, target_component: 1 });
+        let item = Decoded::Message { header, version: mavlink::MavlinkVersion::V2, msg };
+        b.handler.handle(item, &mut b.sim, &mut b.schedule, 0, &mut b.out);
+    }
+    let lists = super::handler::MAX_REPLIES_PER_DATAGRAM / count;
+    assert_eq!(b.out.len(), lists * count);
+    assert_eq!(b.handler.counters.param_lists_refused, 4600 - lists as u64);
+}
