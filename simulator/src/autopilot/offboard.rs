@@ -17,11 +17,15 @@ pub const STREAM_MAX_GAP_S: f64 = 0.5;
 /// How long setpoints must have been streaming before OFFBOARD may be engaged.
 pub const STREAM_MIN_DURATION_S: f64 = 1.0;
 
-/// One offboard setpoint in local NED, SI units. `None` fields are ignored.
+/// One offboard setpoint in local NED, SI units. `None` fields are ignored, and so are NaN
+/// components of a vector (an axis the setpoint does not give, as in PX4's
+/// `trajectory_setpoint`).
 ///
-/// Supported combinations (as PX4): position (+ velocity and/or acceleration feed-forward),
-/// velocity (+ acceleration feed-forward), acceleration only; each with yaw, yaw rate or
-/// neither (then the heading is held).
+/// Supported combinations (as PX4), per axis: position (+ velocity and/or acceleration
+/// feed-forward), velocity (+ acceleration feed-forward), acceleration only; e.g. a height
+/// with a horizontal velocity. Every axis needs one of them, and North and East must be
+/// given alike (both positions or neither, both velocities or neither). Each with yaw, yaw
+/// rate or neither (then the heading is held).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct OffboardSetpoint {
     pub pos_ned: Option<Vector3<f64>>,
@@ -34,45 +38,49 @@ pub struct OffboardSetpoint {
 /// Why a setpoint was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SetpointRejection {
-    /// Neither position, velocity nor acceleration is given.
+    /// Some axis has neither position, velocity nor acceleration.
     NothingToTrack,
-    /// A given field holds NaN or infinity.
+    /// North and East are not given alike (one has a position or velocity, the other not).
+    SplitHorizontal,
+    /// A given component is infinite, or a given yaw or yaw rate is not a number.
     NotFinite,
+}
+
+/// `v`'s components, NaN where `v` is not given.
+fn axes(v: Option<Vector3<f64>>) -> Vector3<f64> {
+    v.unwrap_or_else(|| Vector3::repeat(f64::NAN))
 }
 
 impl OffboardSetpoint {
     /// Check that the setpoint can be flown.
     pub fn validate(&self) -> Result<(), SetpointRejection> {
-        if self.pos_ned.is_none() && self.vel_ned.is_none() && self.accel_ned.is_none() {
+        let (p, v, a) = (axes(self.pos_ned), axes(self.vel_ned), axes(self.accel_ned));
+        let no_inf = |v: Vector3<f64>| v.iter().all(|c| !c.is_infinite());
+        let f_ok = |v: Option<f64>| v.is_none_or(f64::is_finite);
+        if !(no_inf(p) && no_inf(v) && no_inf(a) && f_ok(self.yaw_rad) && f_ok(self.yaw_rate_rad_s)) {
+            return Err(SetpointRejection::NotFinite);
+        }
+        if (0..3).any(|i| !(p[i].is_finite() || v[i].is_finite() || a[i].is_finite())) {
             return Err(SetpointRejection::NothingToTrack);
         }
-        let vec_ok = |v: Option<Vector3<f64>>| v.is_none_or(|v| v.iter().all(|c| c.is_finite()));
-        let f_ok = |v: Option<f64>| v.is_none_or(f64::is_finite);
-        if vec_ok(self.pos_ned)
-            && vec_ok(self.vel_ned)
-            && vec_ok(self.accel_ned)
-            && f_ok(self.yaw_rad)
-            && f_ok(self.yaw_rate_rad_s)
-        {
-            Ok(())
-        } else {
-            Err(SetpointRejection::NotFinite)
+        if p.x.is_finite() != p.y.is_finite() || v.x.is_finite() != v.y.is_finite() {
+            return Err(SetpointRejection::SplitHorizontal);
         }
+        Ok(())
     }
 
     /// The controller target for this setpoint. `held_yaw_rad` is the heading to keep when
     /// the setpoint gives none (with a yaw rate it is the integrated heading). A yaw rate
     /// given with a yaw is its feed-forward, as in PX4's `trajectory_setpoint`.
     pub fn to_trajectory(&self, held_yaw_rad: f64) -> TrajectorySetpoint {
-        let nan = Vector3::repeat(f64::NAN);
+        let (pos, vel, acc) = (axes(self.pos_ned), axes(self.vel_ned), axes(self.accel_ned));
+        // Per axis: a position without a velocity has a zero velocity feed-forward; no
+        // acceleration is a zero one.
+        let vel = Vector3::from_fn(|i, _| if vel[i].is_nan() && pos[i].is_finite() { 0.0 } else { vel[i] });
         TrajectorySetpoint {
-            pos_ned: self.pos_ned.unwrap_or(nan),
-            vel_ned: match (self.pos_ned, self.vel_ned) {
-                (_, Some(v)) => v,
-                (Some(_), None) => Vector3::zeros(),
-                (None, None) => nan,
-            },
-            acc_ned: self.accel_ned.unwrap_or_else(Vector3::zeros),
+            pos_ned: pos,
+            vel_ned: vel,
+            acc_ned: acc.map(|c| if c.is_nan() { 0.0 } else { c }),
             yaw_rad: self.yaw_rad.unwrap_or(held_yaw_rad),
             yaw_rate_rad_s: self.yaw_rate_rad_s.unwrap_or(0.0),
         }
@@ -205,10 +213,15 @@ mod tests {
     fn invalid_setpoints_are_counted_and_ignored() {
         let mut s = OffboardStream::default();
         assert_eq!(s.receive(0.0, OffboardSetpoint::default()), Err(SetpointRejection::NothingToTrack));
-        assert_eq!(s.receive(0.0, vel([f64::NAN, 0.0, 0.0])), Err(SetpointRejection::NotFinite));
+        assert_eq!(s.receive(0.0, vel([f64::INFINITY, 0.0, 0.0])), Err(SetpointRejection::NotFinite));
         let sp = OffboardSetpoint { yaw_rad: Some(f64::INFINITY), ..vel([0.0; 3]) };
         assert_eq!(s.receive(0.0, sp), Err(SetpointRejection::NotFinite));
-        assert_eq!(s.rejected(), 3);
+        // An axis without anything, and North given without East.
+        assert_eq!(s.receive(0.0, vel([1.0, 1.0, f64::NAN])), Err(SetpointRejection::NothingToTrack));
+        let split =
+            OffboardSetpoint { pos_ned: Some(Vector3::new(f64::NAN, 1.0, -2.0)), ..vel([1.0, 1.0, 0.0]) };
+        assert_eq!(s.receive(0.0, split), Err(SetpointRejection::SplitHorizontal));
+        assert_eq!(s.rejected(), 5);
         assert_eq!(s.received(), 0);
         assert!(s.latest().is_none());
     }
@@ -239,6 +252,17 @@ mod tests {
         assert!(t.vel_ned.iter().all(|c| c.is_nan()));
         assert_eq!(t.acc_ned.x, 0.5);
         assert_eq!(t.yaw_rate_rad_s, 0.2);
+        // Per axis: a height with a horizontal velocity.
+        let sp = OffboardSetpoint {
+            pos_ned: Some(Vector3::new(f64::NAN, f64::NAN, -3.0)),
+            vel_ned: Some(Vector3::new(1.0, -1.0, f64::NAN)),
+            ..Default::default()
+        };
+        sp.validate().unwrap();
+        let t = sp.to_trajectory(0.0);
+        assert!(t.pos_ned.x.is_nan() && t.pos_ned.y.is_nan() && t.pos_ned.z == -3.0);
+        assert_eq!(t.vel_ned, Vector3::new(1.0, -1.0, 0.0), "zero feed-forward on the held height");
+        assert_eq!(t.acc_ned, Vector3::zeros());
         // Yaw with a yaw rate: the heading to fly and its rate feed-forward.
         let sp = OffboardSetpoint { yaw_rad: Some(1.0), yaw_rate_rad_s: Some(0.3), ..vel([0.0; 3]) };
         let t = sp.to_trajectory(0.0);

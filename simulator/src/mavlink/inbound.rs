@@ -5,7 +5,7 @@
 //! params arrive as NaN (MAVSDK) or 0 (pymavlink); `DO_SET_MODE` carries base, main and sub
 //! mode unpacked; `SET_POSITION_TARGET_LOCAL_NED` is accepted in `MAV_FRAME_LOCAL_NED`, and
 //! in `MAV_FRAME_BODY_NED` for velocity and acceleration (rotated by the current attitude),
-//! with whole position/velocity/acceleration groups selected by its `type_mask`.
+//! with the axes its `type_mask` selects.
 
 use mavlink::dialects::common::{
     COMMAND_INT_DATA, COMMAND_LONG_DATA, MavCmd, MavFrame, MavResult, SET_POSITION_TARGET_LOCAL_NED_DATA,
@@ -15,6 +15,7 @@ use neuronav_protocol::px4::{
     BASE_MODE_CUSTOM_MODE_ENABLED, MAV_FRAME_BODY_NED, MAV_FRAME_LOCAL_NED, Px4Mode, type_mask,
 };
 
+use crate::autopilot::offboard::SetpointRejection;
 use crate::autopilot::{AutopilotCommand, CommandOutcome, OffboardSetpoint};
 
 /// `MAV_CMD_COMPONENT_ARM_DISARM` param 2 value that forces arming/disarming.
@@ -170,16 +171,20 @@ pub enum SetpointReject {
     Mask(u16),
     /// A selected field is NaN or infinite.
     NotFinite,
+    /// The axes it selects cannot be flown (see [`OffboardSetpoint::validate`]).
+    Unflyable(SetpointRejection),
 }
 
 /// Converts a `SET_POSITION_TARGET_LOCAL_NED` into an [`OffboardSetpoint`] in local NED;
 /// `att_frd_to_ned` is the vehicle's attitude now, which turns a `MAV_FRAME_BODY_NED`
 /// velocity or acceleration into local NED (as PX4 does, once, when the message arrives).
 ///
-/// Each of position, velocity and acceleration is used only as a whole (all three axis
-/// bits clear); a group with some axes ignored, `FORCE_SET` with the acceleration used, a
-/// position in the body frame, or a mask that selects nothing to track is refused, as is
-/// any selected field that is not finite. PX4 also takes single axes; this does not.
+/// Axes are taken one by one, as PX4 does: an ignored axis is a NaN component (e.g. a
+/// height with a horizontal velocity). Refused: a selected field that is not finite,
+/// `FORCE_SET` with the acceleration used, a position in the body frame, a body-frame
+/// velocity or acceleration with some axes ignored, and whatever
+/// [`OffboardSetpoint::validate`] refuses (an axis with nothing to track, North and East
+/// given unlike).
 pub fn setpoint_from_local_ned(
     m: &SET_POSITION_TARGET_LOCAL_NED_DATA,
     att_frd_to_ned: &UnitQuaternion<f64>,
@@ -191,28 +196,33 @@ pub fn setpoint_from_local_ned(
         _ => return Err(SetpointReject::Frame(frame)),
     };
     let mask = m.type_mask.bits();
-    let group = |bits: u16, v: [f32; 3]| -> Result<Option<Vector3<f64>>, SetpointReject> {
-        match mask & bits {
-            0 => {
-                if v.iter().all(|c| c.is_finite()) {
-                    Ok(Some(Vector3::new(v[0].into(), v[1].into(), v[2].into())))
-                } else {
-                    Err(SetpointReject::NotFinite)
+    // The axis bits of a group are x, y, z from `low` up.
+    let group = |low: u16, v: [f32; 3]| -> Result<Option<Vector3<f64>>, SetpointReject> {
+        let mut out = Vector3::repeat(f64::NAN);
+        for (k, &c) in v.iter().enumerate() {
+            if mask & (low << k) == 0 {
+                if !c.is_finite() {
+                    return Err(SetpointReject::NotFinite);
                 }
+                out[k] = c.into();
             }
-            b if b == bits => Ok(None),
-            _ => Err(SetpointReject::Mask(mask)),
         }
+        Ok(out.iter().any(|c| c.is_finite()).then_some(out))
     };
-    let pos_ned = group(type_mask::POSITION_IGNORE, [m.x, m.y, m.z])?;
-    let mut vel_ned = group(type_mask::VELOCITY_IGNORE, [m.vx, m.vy, m.vz])?;
-    let mut accel_ned = group(type_mask::ACCELERATION_IGNORE, [m.afx, m.afy, m.afz])?;
+    let pos_ned = group(type_mask::X_IGNORE, [m.x, m.y, m.z])?;
+    let mut vel_ned = group(type_mask::VX_IGNORE, [m.vx, m.vy, m.vz])?;
+    let mut accel_ned = group(type_mask::AX_IGNORE, [m.afx, m.afy, m.afz])?;
     if mask & type_mask::FORCE_SET != 0 && accel_ned.is_some() {
         return Err(SetpointReject::Mask(mask));
     }
     if body {
         if pos_ned.is_some() {
             return Err(SetpointReject::Frame(frame));
+        }
+        // A rotation mixes the axes: a body-frame vector is used whole.
+        let whole = |v: &Option<Vector3<f64>>| v.is_none_or(|v| v.iter().all(|c| c.is_finite()));
+        if !(whole(&vel_ned) && whole(&accel_ned)) {
+            return Err(SetpointReject::Mask(mask));
         }
         vel_ned = vel_ned.map(|v| att_frd_to_ned * v);
         accel_ned = accel_ned.map(|a| att_frd_to_ned * a);
@@ -230,11 +240,13 @@ pub fn setpoint_from_local_ned(
             Err(SetpointReject::NotFinite)
         }
     };
-    Ok(OffboardSetpoint {
+    let sp = OffboardSetpoint {
         pos_ned,
         vel_ned,
         accel_ned,
         yaw_rad: scalar(type_mask::YAW_IGNORE, m.yaw)?,
         yaw_rate_rad_s: scalar(type_mask::YAW_RATE_IGNORE, m.yaw_rate)?,
-    })
+    };
+    sp.validate().map_err(SetpointReject::Unflyable)?;
+    Ok(sp)
 }

@@ -12,6 +12,7 @@ use super::inbound::*;
 use super::params::{param_id, param_name};
 use super::streams::{StreamRates, StreamSchedule};
 use super::telemetry::{self, Snapshot};
+use crate::autopilot::offboard::SetpointRejection;
 use crate::autopilot::{AutopilotCommand, ParamValue};
 use crate::scenario::Scenario;
 use crate::sim::Sim;
@@ -98,12 +99,36 @@ fn mavsdk_velocity_yaw_mask_gives_velocity_and_yaw() {
 }
 
 #[test]
-fn partial_groups_force_empty_masks_other_frames_and_nan_are_refused() {
+fn axes_are_taken_one_by_one_and_force_empty_masks_other_frames_and_nan_are_refused() {
     let local = MavFrame::MAV_FRAME_LOCAL_NED;
-    // vx, vy used but vz ignored: a partial velocity group.
+    // vx, vy used but vz ignored, and nothing else for z: the height is left to nobody.
     let partial = type_mask::VELOCITY_ONLY | type_mask::VZ_IGNORE;
     assert_eq!(
         setpoint_from_local_ned(&setpoint(partial, local), &level()),
+        Err(SetpointReject::Unflyable(SetpointRejection::NothingToTrack))
+    );
+    // A height with a horizontal velocity, as pymavlink scripts fly (PX4 takes it per axis).
+    let height_and_vxy = type_mask::X_IGNORE
+        | type_mask::Y_IGNORE
+        | type_mask::VZ_IGNORE
+        | type_mask::ACCELERATION_IGNORE
+        | type_mask::YAW_IGNORE
+        | type_mask::YAW_RATE_IGNORE;
+    let sp = setpoint_from_local_ned(&setpoint(height_and_vxy, local), &level()).unwrap();
+    let (p, v) = (sp.pos_ned.unwrap(), sp.vel_ned.unwrap());
+    assert!(p.x.is_nan() && p.y.is_nan() && p.z == -3.0, "{p}");
+    assert!(v.x == 0.5 && v.y == -0.5 && v.z.is_nan(), "{v}");
+    // North without East.
+    let split = type_mask::VELOCITY_ONLY & !type_mask::POSITION_IGNORE | type_mask::Y_IGNORE;
+    assert_eq!(
+        setpoint_from_local_ned(&setpoint(split, local), &level()),
+        Err(SetpointReject::Unflyable(SetpointRejection::SplitHorizontal))
+    );
+    // A body-frame velocity is rotated whole: no ignored axes.
+    #[allow(deprecated)]
+    let body = MavFrame::MAV_FRAME_BODY_NED;
+    assert_eq!(
+        setpoint_from_local_ned(&setpoint(partial, body), &level()),
         Err(SetpointReject::Mask(partial))
     );
     let force = type_mask::POSITION_IGNORE | type_mask::VELOCITY_IGNORE | type_mask::FORCE_SET;

@@ -268,3 +268,20 @@ fn offboard_acceleration_only_accelerates() {
     f.run(4.0);
     assert!(f.state().vel_ned.norm() < 0.15, "{}", f.state().vel_ned);
 }
+
+#[test]
+fn offboard_height_with_horizontal_velocity_is_flown_axis_by_axis() {
+    let mut f = Flight::new();
+    f.airborne();
+    let nan = f64::NAN;
+    f.offboard(OffboardSetpoint {
+        pos_ned: Some(Vector3::new(nan, nan, -4.0)),
+        vel_ned: Some(Vector3::new(1.0, 0.0, nan)),
+        ..Default::default()
+    });
+    f.run(8.0);
+    let s = f.state();
+    assert_eq!(f.status().mode, Px4Mode::Offboard);
+    assert!((f.alt() - 4.0).abs() < 0.1, "holds the height: {} m", f.alt());
+    assert!((s.vel_ned.x - 1.0).abs() < 0.05 && s.vel_ned.y.abs() < 0.05, "flies North: {}", s.vel_ned);
+}
