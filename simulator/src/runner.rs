@@ -155,7 +155,7 @@ impl Runner {
         let api = Link::bind("api", m.api.bind, m.api.remote, &[m.gcs.remote], &m.streams, ids, uid)
             .await
             .with_context(|| format!("binding the API link on {}", m.api.bind))?;
-        let handler = Handler::new(m.system_id, m.component_id, cfg.home.alt_amsl_m);
+        let handler = Handler::new(m.system_id, m.component_id, cfg.home);
         Ok(Runner { sim, cfg: cfg.clone(), observers, gcs, api, handler })
     }
 

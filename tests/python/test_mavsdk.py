@@ -2,7 +2,7 @@
 
 This is the path a MAVSDK user takes against a PX4 SITL: connect on the API link, wait for
 the autopilot, check health, arm, take off, fly offboard velocity setpoints (local NED,
-then body frame), stop, land.
+then body frame), stop, go to a location, land.
 Real time only: MAVSDK's timeouts and retries assume it.
 """
 
@@ -118,6 +118,26 @@ async def flight(api_port: int):
             return (await telemetry.flight_mode()).name == "HOLD"
 
         await until("Hold after offboard.stop()", in_hold, 5)
+
+        # Go to a point 4 m North, 1 m higher (MAV_CMD_DO_REPOSITION), facing North.
+        here = await telemetry.position()
+        ned0 = await position(telemetry)
+        await action.goto_location(
+            here.latitude_deg + 4.0 / 111_319.49, here.longitude_deg, here.absolute_altitude_m + 1.0, 0.0
+        )
+
+        async def arrived():
+            p = await position(telemetry)
+            v = (await telemetry.position_velocity_ned()).velocity
+            return (
+                abs(p.north_m - ned0.north_m - 4.0) < 0.3
+                and abs(p.east_m - ned0.east_m) < 0.3
+                and abs(p.down_m - ned0.down_m + 1.0) < 0.3
+                and abs(v.north_m_s) < 0.1
+            )
+
+        await until("at the goto_location point", arrived, 20)
+        assert (await telemetry.flight_mode()).name == "HOLD"
 
         await action.land()
 

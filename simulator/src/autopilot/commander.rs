@@ -31,6 +31,10 @@ pub enum AutopilotCommand {
     /// `MAV_CMD_DO_FLIGHTTERMINATION`: p1 > 0.5 terminates the flight (motors off, latched);
     /// p1 ≤ 0.5 clears a termination, as PX4.
     FlightTermination { terminate: bool },
+    /// `MAV_CMD_DO_REPOSITION`: fly to `target_ned` (NaN components: where the vehicle
+    /// stops) at `speed_m_s` (default `MPC_XY_CRUISE`), facing `yaw_rad` (default: as now),
+    /// and hold there (Hold mode, as PX4's).
+    Reposition { target_ned: Vector3<f64>, yaw_rad: Option<f64>, speed_m_s: Option<f64> },
 }
 
 /// The answer to a command; maps to `MAV_RESULT`.

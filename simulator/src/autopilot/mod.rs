@@ -243,6 +243,16 @@ impl Autopilot {
                 self.enter_mode(Px4Mode::AutoTakeoff, state);
                 CommandOutcome::Accepted
             }
+            AutopilotCommand::Reposition { target_ned, yaw_rad, speed_m_s } => {
+                if !self.arming.armed() || self.land.landed() {
+                    return CommandOutcome::TemporarilyRejected("Reposition: not flying".into());
+                }
+                // A user command, like a mode change: it takes over any failsafe.
+                self.failsafe = None;
+                self.mode = Px4Mode::AutoLoiter;
+                self.task = modes::goto_task(state, &target_ned, yaw_rad, speed_m_s, &self.params);
+                CommandOutcome::Accepted
+            }
             AutopilotCommand::Land => self.select_mode(t_s, state, Px4Mode::AutoLand),
             AutopilotCommand::ReturnToLaunch => self.select_mode(t_s, state, Px4Mode::AutoRtl),
             AutopilotCommand::SetMode(Px4Mode::AutoTakeoff) if self.mode != Px4Mode::AutoTakeoff => {
@@ -367,6 +377,7 @@ impl Autopilot {
         // On the ground: idle until the setpoint asks to climb, then ramp the climb rate.
         let mut flags = ControlFlags {
             auto_mode: nav.auto_mode,
+            cruise_m_s: nav.cruise_m_s,
             ground_contact: self.land.ground_contact(),
             min_thrust: false,
             vel_up_limit_m_s: f64::INFINITY,

@@ -50,6 +50,9 @@ pub enum Task {
     Rtl { phase: RtlPhase, carrot: Carrot, goal: Vector3<f64>, yaw: f64, brake: Option<Brake> },
     /// Fly the offboard setpoint; `yaw` is the held (or yaw-rate integrated) heading.
     Offboard { yaw: f64 },
+    /// Fly to `goal` along `carrot` at up to `speed_m_s`, after braking, and hold there
+    /// (Hold mode after a reposition).
+    Goto { carrot: Carrot, goal: Vector3<f64>, yaw: f64, speed_m_s: f64, brake: Option<Brake> },
 }
 
 /// A milestone the autopilot acts on.
@@ -65,6 +68,8 @@ pub struct NavOutput {
     pub sp: TrajectorySetpoint,
     /// Auto mode (the auto descent rate applies).
     pub auto_mode: bool,
+    /// The mode's own cruise speed, if not `MPC_XY_CRUISE`, m/s.
+    pub cruise_m_s: Option<f64>,
     /// Climbing out after takeoff (reported as `MAV_LANDED_STATE_TAKEOFF`).
     pub taking_off: bool,
     /// Descending to land (reported as `MAV_LANDED_STATE_LANDING`).
@@ -250,6 +255,29 @@ pub fn rtl_task(state: &VehicleState, home: &Vector3<f64>, landed: bool, params:
     }
 }
 
+/// Start a reposition to `target_ned` (NaN components: where the vehicle stops) at
+/// `speed_m_s` (default `MPC_XY_CRUISE`, at most `MPC_XY_VEL_MAX`), facing `yaw_rad`
+/// (default: as now).
+pub fn goto_task(
+    state: &VehicleState,
+    target_ned: &Vector3<f64>,
+    yaw_rad: Option<f64>,
+    speed_m_s: Option<f64>,
+    params: &ParamTable,
+) -> Task {
+    let brake = Brake::new(state, params, true);
+    let stop = brake.map_or(state.pos_ned, |b| b.end());
+    let goal = Vector3::from_fn(|i, _| if target_ned[i].is_finite() { target_ned[i] } else { stop[i] });
+    let speed = speed_m_s.unwrap_or_else(|| params.f(Param::MPC_XY_CRUISE));
+    Task::Goto {
+        carrot: Carrot::at(stop),
+        goal,
+        yaw: yaw_rad.filter(|y| y.is_finite()).unwrap_or_else(|| yaw_of(&state.att_frd_to_ned)),
+        speed_m_s: speed.min(params.f(Param::MPC_XY_VEL_MAX)),
+        brake,
+    }
+}
+
 /// Descent rate of the landing profile at `alt_m` above home.
 pub fn land_speed(alt_m: f64, params: &ParamTable) -> f64 {
     let slow = params.f(Param::MPC_LAND_SPEED);
@@ -382,6 +410,7 @@ impl Task {
         let mut out = NavOutput {
             sp: TrajectorySetpoint::hold(state.pos_ned, yaw_of(&state.att_frd_to_ned)),
             auto_mode: true,
+            cruise_m_s: None,
             taking_off: false,
             landing: false,
             event: None,
@@ -466,6 +495,24 @@ impl Task {
                         ..TrajectorySetpoint::hold(carrot.pos, *yaw)
                     };
                 }
+            }
+            Task::Goto { brake: brake @ Some(_), yaw, .. } => match brake.as_mut().and_then(|b| b.step(dt_s))
+            {
+                Some((pos, vel, acc)) => out.sp = braking_sp(pos, vel, acc, *yaw),
+                None => {
+                    *brake = None;
+                    return self.step(dt_s, t_s, on_ground, state, home, offboard, params);
+                }
+            },
+            Task::Goto { carrot, goal, yaw, speed_m_s, brake: None } => {
+                out.cruise_m_s = Some(*speed_m_s);
+                let lim = CarrotLimits { speed_m_s: *speed_m_s, acc_m_s2: params.f(Param::MPC_ACC_HOR) };
+                let (vel, acc) = carrot.advance(goal, &state.pos_ned, &lim, dt_s);
+                out.sp = TrajectorySetpoint {
+                    vel_ned: vel,
+                    acc_ned: acc,
+                    ..TrajectorySetpoint::hold(carrot.pos, *yaw)
+                };
             }
             Task::Offboard { yaw } => {
                 out.auto_mode = false;

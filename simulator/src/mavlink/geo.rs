@@ -43,6 +43,17 @@ impl Geodetic {
         }
     }
 
+    /// The local NED position of `p` relative to this origin (the inverse of
+    /// [`Geodetic::offset_ned`]).
+    pub fn ned_of(&self, p: &Geodetic) -> Vector3<f64> {
+        let lat0 = self.lat_deg.to_radians();
+        Vector3::new(
+            (p.lat_deg - self.lat_deg).to_radians() * EARTH_RADIUS_M,
+            (p.lon_deg - self.lon_deg).to_radians() * EARTH_RADIUS_M * lat0.cos(),
+            self.alt_amsl_m - p.alt_amsl_m,
+        )
+    }
+
     /// Latitude in 1e-7 degrees, as MAVLink carries it.
     pub fn lat_e7(&self) -> i32 {
         (self.lat_deg * 1e7).round() as i32
@@ -80,6 +91,8 @@ mod tests {
         let expect = (100.0 / (EARTH_RADIUS_M * home.lat_deg.to_radians().cos())).to_degrees();
         assert!((p.lon_deg - home.lon_deg - expect).abs() < 1e-12);
         assert_eq!(p.alt_mm(), 498_000);
+        let back = home.ned_of(&p);
+        assert!((back - Vector3::new(100.0, 100.0, -10.0)).norm() < 1e-9, "{back}");
         assert!(home.is_valid());
         assert!(!Geodetic { lat_deg: 89.0, ..home }.is_valid());
     }

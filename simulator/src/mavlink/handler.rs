@@ -13,6 +13,7 @@ use nalgebra::UnitQuaternion;
 use tracing::debug;
 
 use super::codec::Decoded;
+use super::geo::Geodetic;
 use super::inbound::{
     CommandPlan, CommandRequest, mav_result, mode_from_set_mode, plan_command, setpoint_from_local_ned,
 };
@@ -89,13 +90,14 @@ pub struct HandlerCounters {
 pub struct Handler {
     system_id: u8,
     component_id: u8,
-    home_alt_amsl_m: f64,
+    /// Geodetic point of the local frame's origin.
+    origin: Geodetic,
     pub counters: HandlerCounters,
 }
 
 impl Handler {
-    pub fn new(system_id: u8, component_id: u8, home_alt_amsl_m: f64) -> Self {
-        Self { system_id, component_id, home_alt_amsl_m, counters: HandlerCounters::default() }
+    pub fn new(system_id: u8, component_id: u8, origin: Geodetic) -> Self {
+        Self { system_id, component_id, origin, counters: HandlerCounters::default() }
     }
 
     /// Whether a target (system, component) pair addresses this autopilot (0 = broadcast).
@@ -282,7 +284,7 @@ impl Handler {
         out: &mut Vec<Reply>,
     ) {
         self.counters.commands += 1;
-        let (result, follow_up) = match plan_command(req, self.home_alt_amsl_m) {
+        let (result, follow_up) = match plan_command(req, &self.origin) {
             CommandPlan::Autopilot(cmd) => {
                 let outcome = port.command(cmd);
                 debug!(?cmd, ?outcome, "command");

@@ -15,6 +15,7 @@ use neuronav_protocol::px4::{
     BASE_MODE_CUSTOM_MODE_ENABLED, MAV_FRAME_BODY_NED, MAV_FRAME_LOCAL_NED, Px4Mode, type_mask,
 };
 
+use super::geo::Geodetic;
 use crate::autopilot::offboard::SetpointRejection;
 use crate::autopilot::{AutopilotCommand, CommandOutcome, OffboardSetpoint};
 
@@ -30,6 +31,9 @@ pub struct CommandRequest {
     pub target_component: u8,
     /// `COMMAND_INT`'s frame of x/y/z; `None` for `COMMAND_LONG` (z in its command's own frame).
     pub frame: Option<MavFrame>,
+    /// `COMMAND_INT`'s x and y as sent (latitude and longitude in 1e-7 degrees for global
+    /// frames; `params[4..6]` hold them as f32, which keeps only ~0.4 m).
+    pub xy_int: Option<(i32, i32)>,
 }
 
 impl CommandRequest {
@@ -40,6 +44,7 @@ impl CommandRequest {
             target_system: c.target_system,
             target_component: c.target_component,
             frame: None,
+            xy_int: None,
         }
     }
 
@@ -52,6 +57,7 @@ impl CommandRequest {
             target_system: c.target_system,
             target_component: c.target_component,
             frame: Some(c.frame),
+            xy_int: Some((c.x, c.y)),
         }
     }
 }
@@ -71,12 +77,14 @@ pub enum CommandPlan {
     Refuse(MavResult),
 }
 
-/// Maps a command to what should be done with it. `home_alt_amsl_m` turns the AMSL
-/// altitude of `NAV_TAKEOFF` param 7 into a height above home.
+/// Maps a command to what should be done with it. `origin` is the geodetic point of the
+/// local frame's origin: it turns the AMSL altitude of `NAV_TAKEOFF` param 7 into a height
+/// above home and the coordinates of `DO_REPOSITION` into local NED.
 // GET_HOME_POSITION and REQUEST_AUTOPILOT_CAPABILITIES are deprecated but still sent by
 // MAVSDK and ground stations.
 #[allow(deprecated)]
-pub fn plan_command(req: &CommandRequest, home_alt_amsl_m: f64) -> CommandPlan {
+pub fn plan_command(req: &CommandRequest, origin: &Geodetic) -> CommandPlan {
+    let home_alt_amsl_m = origin.alt_amsl_m;
     let p = &req.params;
     match req.command {
         MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
@@ -101,6 +109,10 @@ pub fn plan_command(req: &CommandRequest, home_alt_amsl_m: f64) -> CommandPlan {
             let altitude_m = (p[6].is_finite() && above_home > 0.0).then_some(above_home);
             CommandPlan::Autopilot(AutopilotCommand::Takeoff { altitude_m })
         }
+        MavCmd::MAV_CMD_DO_REPOSITION => match reposition(req, origin) {
+            Some(cmd) => CommandPlan::Autopilot(cmd),
+            None => CommandPlan::Refuse(MavResult::MAV_RESULT_DENIED),
+        },
         MavCmd::MAV_CMD_NAV_LAND => CommandPlan::Autopilot(AutopilotCommand::Land),
         MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => CommandPlan::Autopilot(AutopilotCommand::ReturnToLaunch),
         MavCmd::MAV_CMD_DO_FLIGHTTERMINATION if p[0].is_finite() => {
@@ -159,6 +171,47 @@ pub fn mav_result(outcome: &CommandOutcome) -> MavResult {
         CommandOutcome::Unsupported => MavResult::MAV_RESULT_UNSUPPORTED,
         CommandOutcome::Failed(_) => MavResult::MAV_RESULT_FAILED,
     }
+}
+
+/// `MAV_CMD_DO_REPOSITION` (MAVSDK's `goto_location`, a ground station's "go here"): p1
+/// ground speed (m/s, ≤ 0 or NaN: the default), p4 yaw (deg, NaN: keep), p5/p6 latitude and
+/// longitude (deg; in `COMMAND_INT` x/y in 1e-7 deg; NaN or `INT32_MAX`: stay), p7 altitude
+/// (AMSL; above home in a relative-altitude `COMMAND_INT`; NaN: keep). The target is local
+/// NED with NaN where it keeps the vehicle's own. `None` for coordinates off the globe or an
+/// infinite value.
+#[allow(deprecated)]
+fn reposition(req: &CommandRequest, origin: &Geodetic) -> Option<AutopilotCommand> {
+    let p = &req.params;
+    let (lat_deg, lon_deg) = match req.xy_int {
+        Some((x, y)) if x == i32::MAX || y == i32::MAX => (f64::NAN, f64::NAN),
+        Some((x, y)) => (f64::from(x) * 1e-7, f64::from(y) * 1e-7),
+        None => (f64::from(p[4]), f64::from(p[5])),
+    };
+    let relative = matches!(
+        req.frame,
+        Some(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+    );
+    let alt_amsl_m = f64::from(p[6]) + if relative { origin.alt_amsl_m } else { 0.0 };
+    if [lat_deg, lon_deg, alt_amsl_m, f64::from(p[3]), f64::from(p[0])].iter().any(|v| v.is_infinite()) {
+        return None;
+    }
+    let horizontal = lat_deg.is_finite() && lon_deg.is_finite();
+    if horizontal && !(Geodetic { lat_deg, lon_deg, alt_amsl_m: 0.0 }).is_valid() {
+        return None;
+    }
+    let ned = origin.ned_of(&Geodetic {
+        lat_deg: if horizontal { lat_deg } else { origin.lat_deg },
+        lon_deg: if horizontal { lon_deg } else { origin.lon_deg },
+        alt_amsl_m: if alt_amsl_m.is_nan() { origin.alt_amsl_m } else { alt_amsl_m },
+    });
+    let target_ned = Vector3::new(
+        if horizontal { ned.x } else { f64::NAN },
+        if horizontal { ned.y } else { f64::NAN },
+        if alt_amsl_m.is_nan() { f64::NAN } else { ned.z },
+    );
+    let yaw_rad = p[3].is_finite().then(|| f64::from(p[3]).to_radians());
+    let speed_m_s = (p[0].is_finite() && p[0] > 0.0).then_some(f64::from(p[0]));
+    Some(AutopilotCommand::Reposition { target_ned, yaw_rad, speed_m_s })
 }
 
 /// Why a `SET_POSITION_TARGET_LOCAL_NED` was not turned into a setpoint.

@@ -7,6 +7,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 use neuronav_protocol::px4::{Px4Mode, type_mask};
 
 use super::codec::Decoded;
+use super::geo::Geodetic;
 use super::handler::{Handler, Reply};
 use super::inbound::*;
 use super::params::{param_id, param_name};
@@ -155,14 +156,14 @@ fn axes_are_taken_one_by_one_and_force_empty_masks_other_frames_and_nan_are_refu
 }
 
 fn long(command: MavCmd, params: [f32; 7]) -> CommandRequest {
-    CommandRequest { command, params, target_system: 1, target_component: 1, frame: None }
+    CommandRequest { command, params, target_system: 1, target_component: 1, frame: None, xy_int: None }
 }
 
 #[test]
 fn commands_map_like_px4_with_nan_and_zero_params() {
     let nan = [f32::NAN; 7];
-    let home_alt = 488.0;
-    let plan = |c, p| plan_command(&long(c, p), home_alt);
+    let origin = Geodetic::default();
+    let plan = |c, p| plan_command(&long(c, p), &origin);
     use AutopilotCommand as A;
     assert_eq!(
         plan(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
@@ -191,7 +192,7 @@ fn commands_map_like_px4_with_nan_and_zero_params() {
         let mut p = [f32::NAN; 7];
         p[6] = z;
         let req = CommandRequest { frame: Some(frame), ..long(MavCmd::MAV_CMD_NAV_TAKEOFF, p) };
-        plan_command(&req, 488.0)
+        plan_command(&req, &Geodetic::default())
     };
     assert_eq!(
         int_takeoff(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT, 10.0),
@@ -291,7 +292,7 @@ impl Bench {
     fn new() -> Self {
         Self {
             sim: sim(),
-            handler: Handler::new(1, 1, 488.0),
+            handler: Handler::new(1, 1, Geodetic::default()),
             schedule: StreamSchedule::new(&StreamRates::default(), 0),
             out: Vec::new(),
         }
@@ -506,4 +507,41 @@ fn a_datagram_of_list_requests_queues_a_bounded_number_of_replies() {
     let lists = super::handler::MAX_REPLIES_PER_DATAGRAM / count;
     assert_eq!(b.out.len(), lists * count);
     assert_eq!(b.handler.counters.param_lists_refused, 4600 - lists as u64);
+}
+
+#[test]
+fn reposition_maps_coordinates_to_local_ned_and_keeps_what_is_not_given() {
+    let origin = Geodetic::default();
+    let here = origin.offset_ned(&Vector3::new(10.0, -5.0, -7.0));
+    // MAVSDK's goto_location: COMMAND_INT, global frame (AMSL), x/y in 1e-7 degrees.
+    let req = CommandRequest {
+        frame: Some(MavFrame::MAV_FRAME_GLOBAL),
+        xy_int: Some((here.lat_e7(), here.lon_e7())),
+        ..long(MavCmd::MAV_CMD_DO_REPOSITION, [-1.0, 1.0, 0.0, 90.0, 0.0, 0.0, here.alt_amsl_m as f32])
+    };
+    let CommandPlan::Autopilot(AutopilotCommand::Reposition { target_ned, yaw_rad, speed_m_s }) =
+        plan_command(&req, &origin)
+    else {
+        panic!()
+    };
+    assert!((target_ned - Vector3::new(10.0, -5.0, -7.0)).norm() < 0.02, "{target_ned}");
+    assert_eq!((yaw_rad, speed_m_s), (Some(std::f64::consts::FRAC_PI_2), None));
+    // Relative altitude only (no position: INT32_MAX), at 2 m/s.
+    let req = CommandRequest {
+        frame: Some(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT),
+        xy_int: Some((i32::MAX, i32::MAX)),
+        ..long(MavCmd::MAV_CMD_DO_REPOSITION, [2.0, 1.0, 0.0, f32::NAN, 0.0, 0.0, 12.0])
+    };
+    let CommandPlan::Autopilot(AutopilotCommand::Reposition { target_ned, yaw_rad, speed_m_s }) =
+        plan_command(&req, &origin)
+    else {
+        panic!()
+    };
+    assert!(target_ned.x.is_nan() && target_ned.y.is_nan() && (target_ned.z + 12.0).abs() < 1e-4);
+    assert_eq!((yaw_rad, speed_m_s), (None, Some(2.0)));
+    // Off the globe, or infinite: denied.
+    let bad = long(MavCmd::MAV_CMD_DO_REPOSITION, [-1.0, 1.0, 0.0, 0.0, 95.0, 8.0, 500.0]);
+    assert_eq!(plan_command(&bad, &origin), CommandPlan::Refuse(MavResult::MAV_RESULT_DENIED));
+    let bad = long(MavCmd::MAV_CMD_DO_REPOSITION, [-1.0, 1.0, 0.0, 0.0, 47.0, 8.0, f32::INFINITY]);
+    assert_eq!(plan_command(&bad, &origin), CommandPlan::Refuse(MavResult::MAV_RESULT_DENIED));
 }

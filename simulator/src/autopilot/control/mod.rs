@@ -47,6 +47,8 @@ pub struct ControlFlags {
     /// Auto mode: the cruise speed (or the trajectory's own, if faster) and the auto descent
     /// rate apply.
     pub auto_mode: bool,
+    /// The auto mode's cruise speed if not `MPC_XY_CRUISE` (a reposition's own speed), m/s.
+    pub cruise_m_s: Option<f64>,
     /// The land detector sees ground contact.
     pub ground_contact: bool,
     /// Command minimum thrust (touch-down in progress).
@@ -57,7 +59,13 @@ pub struct ControlFlags {
 
 impl Default for ControlFlags {
     fn default() -> Self {
-        Self { auto_mode: false, ground_contact: false, min_thrust: false, vel_up_limit_m_s: f64::INFINITY }
+        Self {
+            auto_mode: false,
+            cruise_m_s: None,
+            ground_contact: false,
+            min_thrust: false,
+            vel_up_limit_m_s: f64::INFINITY,
+        }
     }
 }
 
@@ -144,7 +152,8 @@ impl Controller {
         let vel_max = params.f(Param::MPC_XY_VEL_MAX);
         let vel_xy_max = if flags.auto_mode {
             let ff = sp.vel_ned.xy().norm();
-            params.f(Param::MPC_XY_CRUISE).max(if ff.is_finite() { ff } else { 0.0 }).min(vel_max)
+            let cruise = flags.cruise_m_s.unwrap_or_else(|| params.f(Param::MPC_XY_CRUISE));
+            cruise.max(if ff.is_finite() { ff } else { 0.0 }).min(vel_max)
         } else {
             vel_max
         };

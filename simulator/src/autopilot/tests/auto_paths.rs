@@ -177,3 +177,38 @@ fn hold_entered_while_climbing_stops_the_climb_at_its_stopping_point() {
     assert!(peak + point.z < 0.25, "climbed {} m past the hold point", peak + point.z);
     assert!((f.state().pos_ned - point).norm() < 0.05, "holds {} for {point}", f.state().pos_ned);
 }
+
+#[test]
+fn reposition_flies_to_the_point_at_its_speed_and_holds_there() {
+    let mut f = Flight::new();
+    let here = Vector3::new(f64::NAN, f64::NAN, -5.0);
+    let go = |target_ned, speed_m_s| AutopilotCommand::Reposition { target_ned, yaw_rad: None, speed_m_s };
+    assert!(matches!(f.cmd(go(here, None)), CommandOutcome::TemporarilyRejected(_)), "on the ground");
+    f.airborne();
+    let cruise = f.ap.params().f(Param::MPC_XY_CRUISE);
+    for (target, speed) in [(Vector3::new(15.0, 2.0, -5.5), None), (Vector3::new(5.0, 2.0, -5.5), Some(2.0))]
+    {
+        assert_eq!(f.cmd(go(target, speed)), CommandOutcome::Accepted);
+        assert_eq!(f.status().mode, Px4Mode::AutoLoiter);
+        let mut peak = 0.0_f64;
+        for _ in 0..20_000 {
+            f.step();
+            peak = peak.max(f.state().vel_ned.norm());
+        }
+        let limit = speed.unwrap_or(cruise);
+        eprintln!("reposition to {target}: peak {peak:.2} m/s (limit {limit}), at {:.3}", f.state().pos_ned);
+        // (Measured 4.96 and 2.15 m/s: the velocity loop overshoots its capped setpoint a
+        // little, as on the return leg.)
+        assert!(peak < limit + 0.25 && peak > 0.9 * limit, "peak {peak} for {limit}");
+        assert!((f.state().pos_ned - target).norm() < 0.1, "holds {} for {target}", f.state().pos_ned);
+    }
+    // Only the height given: the vehicle stays over its point.
+    let xy = f.state().pos_ned.xy();
+    assert_eq!(f.cmd(go(here, None)), CommandOutcome::Accepted);
+    f.run(10.0);
+    assert!(
+        (f.state().pos_ned.xy() - xy).norm() < 0.1 && (f.alt() - 5.0).abs() < 0.1,
+        "{}",
+        f.state().pos_ned
+    );
+}
