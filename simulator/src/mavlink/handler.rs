@@ -15,7 +15,8 @@ use tracing::debug;
 use super::codec::Decoded;
 use super::geo::Geodetic;
 use super::inbound::{
-    CommandPlan, CommandRequest, mav_result, mode_from_set_mode, plan_command, setpoint_from_local_ned,
+    CommandPlan, CommandRequest, SetpointReject, mav_result, mode_from_set_mode, plan_command,
+    setpoint_from_global_int, setpoint_from_local_ned,
 };
 use super::params::{decode_set_value, param_name, param_value, param_value_at, param_value_named};
 use super::streams::{IntervalError, Stream, StreamSchedule};
@@ -181,16 +182,12 @@ impl Handler {
                 out.push(ack(header, MavCmd::MAV_CMD_DO_SET_MODE, mav_result(&outcome)));
             }
             MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp) => {
-                match setpoint_from_local_ned(&sp, &port.att_frd_to_ned()) {
-                    Ok(setpoint) => {
-                        self.counters.setpoints_accepted += 1;
-                        port.set_offboard_setpoint(setpoint);
-                    }
-                    Err(reason) => {
-                        self.counters.setpoints_rejected += 1;
-                        debug!(?reason, "setpoint rejected");
-                    }
-                }
+                let setpoint = setpoint_from_local_ned(&sp, &port.att_frd_to_ned());
+                self.offboard_setpoint(setpoint, port);
+            }
+            MavMessage::SET_POSITION_TARGET_GLOBAL_INT(sp) => {
+                let setpoint = setpoint_from_global_int(&sp, &self.origin);
+                self.offboard_setpoint(setpoint, port);
             }
             MavMessage::PARAM_REQUEST_LIST(_) => {
                 self.counters.param_requests += 1;
@@ -271,6 +268,23 @@ impl Handler {
                 })));
             }
             _ => self.counters.ignored += 1,
+        }
+    }
+
+    fn offboard_setpoint(
+        &mut self,
+        setpoint: Result<OffboardSetpoint, SetpointReject>,
+        port: &mut impl AutopilotPort,
+    ) {
+        match setpoint {
+            Ok(setpoint) => {
+                self.counters.setpoints_accepted += 1;
+                port.set_offboard_setpoint(setpoint);
+            }
+            Err(reason) => {
+                self.counters.setpoints_rejected += 1;
+                debug!(?reason, "setpoint rejected");
+            }
         }
     }
 

@@ -5,10 +5,12 @@
 //! params arrive as NaN (MAVSDK) or 0 (pymavlink); `DO_SET_MODE` carries base, main and sub
 //! mode unpacked; `SET_POSITION_TARGET_LOCAL_NED` is accepted in `MAV_FRAME_LOCAL_NED`, and
 //! in `MAV_FRAME_BODY_NED` for velocity and acceleration (rotated by the current attitude),
-//! with the axes its `type_mask` selects.
+//! with the axes its `type_mask` selects; `SET_POSITION_TARGET_GLOBAL_INT` is turned into the
+//! same.
 
 use mavlink::dialects::common::{
-    COMMAND_INT_DATA, COMMAND_LONG_DATA, MavCmd, MavFrame, MavResult, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    COMMAND_INT_DATA, COMMAND_LONG_DATA, MavCmd, MavFrame, MavResult, SET_POSITION_TARGET_GLOBAL_INT_DATA,
+    SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use nalgebra::{UnitQuaternion, Vector3};
 use neuronav_protocol::px4::{
@@ -171,6 +173,51 @@ pub fn mav_result(outcome: &CommandOutcome) -> MavResult {
         CommandOutcome::Unsupported => MavResult::MAV_RESULT_UNSUPPORTED,
         CommandOutcome::Failed(_) => MavResult::MAV_RESULT_FAILED,
     }
+}
+
+/// Converts a `SET_POSITION_TARGET_GLOBAL_INT` (MAVSDK's `set_position_global`) into a
+/// setpoint in local NED, with the rules of [`setpoint_from_local_ned`]: latitude and
+/// longitude (1e-7 deg) and altitude (AMSL in `MAV_FRAME_GLOBAL(_INT)`, above home in
+/// `MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT)`) become a local position relative to `origin`;
+/// velocity and acceleration are NED already. Other frames (terrain altitude) are refused.
+pub fn setpoint_from_global_int(
+    m: &SET_POSITION_TARGET_GLOBAL_INT_DATA,
+    origin: &Geodetic,
+) -> Result<OffboardSetpoint, SetpointReject> {
+    let frame = m.coordinate_frame as u8;
+    let alt_amsl_m = match frame {
+        // MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_INT: AMSL.
+        0 | 5 => f64::from(m.alt),
+        // MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT): above home.
+        3 | 6 => f64::from(m.alt) + origin.alt_amsl_m,
+        _ => return Err(SetpointReject::Frame(frame)),
+    };
+    let target =
+        Geodetic { lat_deg: f64::from(m.lat_int) * 1e-7, lon_deg: f64::from(m.lon_int) * 1e-7, alt_amsl_m };
+    let uses_position = m.type_mask.bits() & type_mask::POSITION_IGNORE != type_mask::POSITION_IGNORE;
+    if uses_position && !target.is_valid() {
+        return Err(SetpointReject::NotFinite);
+    }
+    let ned = origin.ned_of(&target);
+    let local = SET_POSITION_TARGET_LOCAL_NED_DATA {
+        time_boot_ms: m.time_boot_ms,
+        x: ned.x as f32,
+        y: ned.y as f32,
+        z: ned.z as f32,
+        vx: m.vx,
+        vy: m.vy,
+        vz: m.vz,
+        afx: m.afx,
+        afy: m.afy,
+        afz: m.afz,
+        yaw: m.yaw,
+        yaw_rate: m.yaw_rate,
+        type_mask: m.type_mask,
+        target_system: m.target_system,
+        target_component: m.target_component,
+        coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+    };
+    setpoint_from_local_ned(&local, &UnitQuaternion::identity())
 }
 
 /// `MAV_CMD_DO_REPOSITION` (MAVSDK's `goto_location`, a ground station's "go here"): p1

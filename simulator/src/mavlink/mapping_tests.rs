@@ -545,3 +545,43 @@ fn reposition_maps_coordinates_to_local_ned_and_keeps_what_is_not_given() {
     let bad = long(MavCmd::MAV_CMD_DO_REPOSITION, [-1.0, 1.0, 0.0, 0.0, 47.0, 8.0, f32::INFINITY]);
     assert_eq!(plan_command(&bad, &origin), CommandPlan::Refuse(MavResult::MAV_RESULT_DENIED));
 }
+
+#[test]
+fn global_int_setpoints_become_local_positions() {
+    let origin = Geodetic::default();
+    let p = origin.offset_ned(&Vector3::new(30.0, -20.0, -4.0));
+    let global = |frame, alt: f32| SET_POSITION_TARGET_GLOBAL_INT_DATA {
+        time_boot_ms: 0,
+        lat_int: p.lat_e7(),
+        lon_int: p.lon_e7(),
+        alt,
+        vx: 0.0,
+        vy: 0.0,
+        vz: 0.0,
+        afx: 0.0,
+        afy: 0.0,
+        afz: 0.0,
+        yaw: 0.5,
+        yaw_rate: 0.0,
+        type_mask: PositionTargetTypemask::from_bits_retain(type_mask::POSITION_YAW),
+        target_system: 1,
+        target_component: 1,
+        coordinate_frame: frame,
+    };
+    // AMSL, and above home (MAVSDK's set_position_global uses the relative frame).
+    for sp in
+        [global(MavFrame::MAV_FRAME_GLOBAL, 492.0), global(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT, 4.0)]
+    {
+        let out = setpoint_from_global_int(&sp, &origin).unwrap();
+        let pos = out.pos_ned.unwrap();
+        assert!((pos - Vector3::new(30.0, -20.0, -4.0)).norm() < 0.02, "{pos}");
+        assert_eq!(out.yaw_rad, Some(f64::from(0.5f32)));
+    }
+    // Terrain altitude is not known here.
+    let terrain = global(MavFrame::MAV_FRAME_GLOBAL_TERRAIN_ALT, 4.0);
+    assert_eq!(setpoint_from_global_int(&terrain, &origin), Err(SetpointReject::Frame(10)));
+    // Through the handler, into the autopilot's stream.
+    let mut b = Bench::new();
+    b.send(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(global(MavFrame::MAV_FRAME_GLOBAL, 492.0)));
+    assert_eq!(b.handler.counters.setpoints_accepted, 1);
+}
