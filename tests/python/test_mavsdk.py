@@ -119,11 +119,11 @@ async def flight(api_port: int):
 
         await until("Hold after offboard.stop()", in_hold, 5)
 
-        # Go to a point 4 m North, 1 m higher (MAV_CMD_DO_REPOSITION), facing North.
+        # Go to a point 4 m North, 1 m higher (MAV_CMD_DO_REPOSITION), turning to face East.
         here = await telemetry.position()
         ned0 = await position(telemetry)
         await action.goto_location(
-            here.latitude_deg + 4.0 / 111_319.49, here.longitude_deg, here.absolute_altitude_m + 1.0, 0.0
+            here.latitude_deg + 4.0 / 111_319.49, here.longitude_deg, here.absolute_altitude_m + 1.0, 90.0
         )
 
         async def arrived():
@@ -138,6 +138,8 @@ async def flight(api_port: int):
 
         await until("at the goto_location point", arrived, 20)
         assert (await telemetry.flight_mode()).name == "HOLD"
+        yaw_deg = (await telemetry.attitude_euler()).yaw_deg
+        assert yaw_deg == pytest.approx(90.0, abs=5.0), "faces East"
 
         await action.land()
 

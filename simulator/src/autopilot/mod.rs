@@ -250,7 +250,8 @@ impl Autopilot {
                 // A user command, like a mode change: it takes over any failsafe.
                 self.failsafe = None;
                 self.mode = Px4Mode::AutoLoiter;
-                self.task = modes::goto_task(state, &target_ned, yaw_rad, speed_m_s, &self.params);
+                self.task =
+                    modes::goto_task(state, &self.home_ned, &target_ned, yaw_rad, speed_m_s, &self.params);
                 CommandOutcome::Accepted
             }
             AutopilotCommand::Land => self.select_mode(t_s, state, Px4Mode::AutoLand),
@@ -302,7 +303,7 @@ impl Autopilot {
             Px4Mode::AutoLand => modes::land_task(state, p),
             Px4Mode::AutoRtl => modes::rtl_task(state, &self.home_ned, self.land.landed(), p),
             Px4Mode::Offboard => Task::Offboard { yaw: control::attitude::yaw_of(&state.att_frd_to_ned) },
-            _ => modes::hold_task(state, p),
+            _ => modes::hold_task(state, &self.home_ned, p),
         };
         self.mode = mode;
     }

@@ -50,9 +50,16 @@ pub enum Task {
     Rtl { phase: RtlPhase, carrot: Carrot, goal: Vector3<f64>, yaw: f64, brake: Option<Brake> },
     /// Fly the offboard setpoint; `yaw` is the held (or yaw-rate integrated) heading.
     Offboard { yaw: f64 },
-    /// Fly to `goal` along `carrot` at up to `speed_m_s`, after braking, and hold there
-    /// (Hold mode after a reposition).
-    Goto { carrot: Carrot, goal: Vector3<f64>, yaw: f64, speed_m_s: f64, brake: Option<Brake> },
+    /// Fly to `goal` along `carrot` at up to `speed_m_s` along the path (`ground_speed_m_s`
+    /// horizontally), after braking, and hold there (Hold mode after a reposition).
+    Goto {
+        carrot: Carrot,
+        goal: Vector3<f64>,
+        yaw: f64,
+        speed_m_s: f64,
+        ground_speed_m_s: f64,
+        brake: Option<Brake>,
+    },
 }
 
 /// A milestone the autopilot acts on.
@@ -205,9 +212,24 @@ fn braking_sp(pos: Vector3<f64>, vel: Vector3<f64>, acc: Vector3<f64>, yaw: f64)
     TrajectorySetpoint { pos_ned: pos, vel_ned: vel, acc_ned: acc, yaw_rad: yaw, yaw_rate_rad_s: 0.0 }
 }
 
+/// Lowest height above home a vertical stop may end at, m: a descent that cannot stop above
+/// it is left to the position loop at the current height (its full authority), so that a
+/// Hold near the ground does not press into it.
+const BRAKE_FLOOR_M: f64 = 0.3;
+
+/// A stop from `state`'s velocity (see [`Brake`]) whose vertical part ends at least
+/// [`BRAKE_FLOOR_M`] above `home`, or is dropped.
+fn brake_above_floor(state: &VehicleState, home: &Vector3<f64>, params: &ParamTable) -> Option<Brake> {
+    let brake = Brake::new(state, params, true)?;
+    if brake.end().z > home.z - BRAKE_FLOOR_M && state.vel_ned.z > 0.0 {
+        return Brake::new(state, params, false);
+    }
+    Some(brake)
+}
+
 /// Start holding: brake to where the vehicle can stop, then hold there.
-pub fn hold_task(state: &VehicleState, params: &ParamTable) -> Task {
-    let brake = Brake::new(state, params, true);
+pub fn hold_task(state: &VehicleState, home: &Vector3<f64>, params: &ParamTable) -> Task {
+    let brake = brake_above_floor(state, home, params);
     Task::Hold { point: brake.map_or(state.pos_ned, |b| b.end()), yaw: yaw_of(&state.att_frd_to_ned), brake }
 }
 
@@ -243,7 +265,7 @@ pub fn land_task(state: &VehicleState, params: &ParamTable) -> Task {
 /// Start a return to `home`: brake, then climb from where the vehicle stopped; on the ground
 /// it just lands (and so disarms).
 pub fn rtl_task(state: &VehicleState, home: &Vector3<f64>, landed: bool, params: &ParamTable) -> Task {
-    let brake = if landed { None } else { Brake::new(state, params, true) };
+    let brake = if landed { None } else { brake_above_floor(state, home, params) };
     let stop = brake.map_or(state.pos_ned, |b| b.end());
     let climb_z = (home.z - params.f(Param::RTL_RETURN_ALT)).min(stop.z);
     Task::Rtl {
@@ -255,27 +277,55 @@ pub fn rtl_task(state: &VehicleState, home: &Vector3<f64>, landed: bool, params:
     }
 }
 
-/// Start a reposition to `target_ned` (NaN components: where the vehicle stops) at
-/// `speed_m_s` (default `MPC_XY_CRUISE`, at most `MPC_XY_VEL_MAX`), facing `yaw_rad`
-/// (default: as now).
+/// Start a reposition to `target_ned` (NaN components: where the vehicle would stop) at the
+/// ground speed `speed_m_s` (default `MPC_XY_CRUISE`, at most `MPC_XY_VEL_MAX`), facing
+/// `yaw_rad` (default: as now). A vehicle already moving towards the goal (a new "go here"
+/// while flying to the last one) carries its speed into the move; otherwise it brakes first.
 pub fn goto_task(
     state: &VehicleState,
+    home: &Vector3<f64>,
     target_ned: &Vector3<f64>,
     yaw_rad: Option<f64>,
     speed_m_s: Option<f64>,
     params: &ParamTable,
 ) -> Task {
-    let brake = Brake::new(state, params, true);
+    let brake = brake_above_floor(state, home, params);
     let stop = brake.map_or(state.pos_ned, |b| b.end());
     let goal = Vector3::from_fn(|i, _| if target_ned[i].is_finite() { target_ned[i] } else { stop[i] });
-    let speed = speed_m_s.unwrap_or_else(|| params.f(Param::MPC_XY_CRUISE));
+    let ground_speed =
+        speed_m_s.unwrap_or_else(|| params.f(Param::MPC_XY_CRUISE)).min(params.f(Param::MPC_XY_VEL_MAX));
+    let to_goal = goal - state.pos_ned;
+    let dir = if to_goal.norm() > 1e-9 { to_goal / to_goal.norm() } else { Vector3::zeros() };
+    let towards = state.vel_ned.dot(&dir);
+    let (carrot, brake) = if towards > 0.0 && towards.is_finite() {
+        (Carrot { pos: state.pos_ned, speed: towards, accel: Vector3::zeros() }, None)
+    } else {
+        (Carrot::at(stop), brake)
+    };
+    let path = goal - carrot.pos;
     Task::Goto {
-        carrot: Carrot::at(stop),
+        carrot,
         goal,
         yaw: yaw_rad.filter(|y| y.is_finite()).unwrap_or_else(|| yaw_of(&state.att_frd_to_ned)),
-        speed_m_s: speed.min(params.f(Param::MPC_XY_VEL_MAX)),
+        speed_m_s: path_speed(&path, ground_speed, params),
+        ground_speed_m_s: ground_speed,
         brake,
     }
+}
+
+/// Speed along the straight line `path` that flies `ground_speed` horizontally, within the
+/// climb (`MPC_Z_VEL_MAX_UP`) or auto descent (`MPC_Z_V_AUTO_DN`) rate vertically.
+fn path_speed(path: &Vector3<f64>, ground_speed: f64, params: &ParamTable) -> f64 {
+    let len = path.norm();
+    if len < 1e-9 {
+        return ground_speed;
+    }
+    let (horizontal, vertical) = (path.xy().norm() / len, path.z.abs() / len);
+    let vz_max =
+        if path.z < 0.0 { params.f(Param::MPC_Z_VEL_MAX_UP) } else { params.f(Param::MPC_Z_V_AUTO_DN) };
+    let by_ground = if horizontal > 1e-9 { ground_speed / horizontal } else { f64::INFINITY };
+    let by_vertical = if vertical > 1e-9 { vz_max / vertical } else { f64::INFINITY };
+    by_ground.min(by_vertical)
 }
 
 /// Descent rate of the landing profile at `alt_m` above home.
@@ -504,8 +554,8 @@ impl Task {
                     return self.step(dt_s, t_s, on_ground, state, home, offboard, params);
                 }
             },
-            Task::Goto { carrot, goal, yaw, speed_m_s, brake: None } => {
-                out.cruise_m_s = Some(*speed_m_s);
+            Task::Goto { carrot, goal, yaw, speed_m_s, ground_speed_m_s, brake: None } => {
+                out.cruise_m_s = Some(*ground_speed_m_s);
                 let lim = CarrotLimits { speed_m_s: *speed_m_s, acc_m_s2: params.f(Param::MPC_ACC_HOR) };
                 let (vel, acc) = carrot.advance(goal, &state.pos_ned, &lim, dt_s);
                 out.sp = TrajectorySetpoint {

@@ -82,13 +82,29 @@ enum Candidate {
 }
 
 /// Decodes every frame in `buf`, calling `on_item` for each valid one, counting the rest.
-pub fn decode_datagram(buf: &[u8], counters: &mut DecodeCounters, mut on_item: impl FnMut(Decoded)) {
+pub fn decode_datagram(buf: &[u8], counters: &mut DecodeCounters, on_item: impl FnMut(Decoded)) {
+    decode_datagram_scanned(buf, counters, on_item);
+}
+
+/// Positions examined by the unknown-id check while decoding `buf` (for tests: it must stay
+/// linear in the datagram's length).
+#[cfg(test)]
+pub(super) fn unknown_id_scan_work(buf: &[u8]) -> usize {
+    decode_datagram_scanned(buf, &mut DecodeCounters::default(), |_| {}).examined
+}
+
+fn decode_datagram_scanned(
+    buf: &[u8],
+    counters: &mut DecodeCounters,
+    mut on_item: impl FnMut(Decoded),
+) -> ScanMemo {
     counters.datagrams += 1;
     let mut i = 0;
     // A candidate cut off by the datagram's end may be a real frame cut short, or noise holding
     // a marker and a large length: scanning goes on past it, and it counts as truncated only
     // if no frame follows.
     let mut truncated = false;
+    let mut scan = ScanMemo::default();
     while i < buf.len() {
         let rest = &buf[i..];
         let candidate = match rest[0] {
@@ -112,7 +128,8 @@ pub fn decode_datagram(buf: &[u8], counters: &mut DecodeCounters, mut on_item: i
                 // the datagram ends or where another frame starts, and no valid frame starts
                 // inside it; otherwise this was noise that happened to hold a marker.
                 let next = rest.get(len).copied();
-                if matches!(next, None | Some(MAV_STX) | Some(MAV_STX_V2)) && !frame_starts_within(rest, len)
+                if matches!(next, None | Some(MAV_STX) | Some(MAV_STX_V2))
+                    && !scan.frame_starts_within(buf, i, len)
                 {
                     counters.unknown_messages += 1;
                     i += len;
@@ -138,18 +155,50 @@ pub fn decode_datagram(buf: &[u8], counters: &mut DecodeCounters, mut on_item: i
         }
     }
     counters.truncated += truncated as u64;
+    scan
 }
 
-/// Whether a CRC-valid frame starts in `rest[1..len]` (it may run past `len`).
-fn frame_starts_within(rest: &[u8], len: usize) -> bool {
-    (1..len.min(rest.len())).any(|j| {
-        let candidate = match rest[j] {
-            MAV_STX_V2 => examine_v2(&rest[j..]),
-            MAV_STX => examine_v1(&rest[j..]),
-            _ => return false,
-        };
-        matches!(candidate, Candidate::Frame(..) | Candidate::Malformed(_))
-    })
+/// What one datagram's scan already knows about where CRC-valid frames start, so that each
+/// position is examined at most once however many unknown-id candidates overlap it (a
+/// crafted datagram of overlapping ones would otherwise cost quadratic time).
+#[derive(Debug, Default)]
+struct ScanMemo {
+    /// No CRC-valid frame starts below this (beyond the positions already passed).
+    clean_to: usize,
+    /// The start of the next CRC-valid frame found ahead.
+    valid_at: Option<usize>,
+    /// Positions examined so far.
+    examined: usize,
+}
+
+impl ScanMemo {
+    /// Whether a CRC-valid frame starts in `buf[i + 1..i + len]` (it may run past it).
+    fn frame_starts_within(&mut self, buf: &[u8], i: usize, len: usize) -> bool {
+        let end = (i + len).min(buf.len());
+        if let Some(v) = self.valid_at.filter(|&v| v > i) {
+            // Everything between the scan that found `v` and `v` is clean.
+            return v < end;
+        }
+        for j in (i + 1).max(self.clean_to)..end {
+            self.examined += 1;
+            if starts_valid_frame(&buf[j..]) {
+                (self.clean_to, self.valid_at) = (j, Some(j));
+                return true;
+            }
+        }
+        self.clean_to = self.clean_to.max(end);
+        false
+    }
+}
+
+/// Whether a CRC-valid frame (parsable or not) starts at `rest[0]`.
+fn starts_valid_frame(rest: &[u8]) -> bool {
+    let candidate = match rest[0] {
+        MAV_STX_V2 => examine_v2(rest),
+        MAV_STX => examine_v1(rest),
+        _ => return false,
+    };
+    matches!(candidate, Candidate::Frame(..) | Candidate::Malformed(_))
 }
 
 /// Whether `id` is a message of the `common` dialect.

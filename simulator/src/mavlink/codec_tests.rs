@@ -161,6 +161,29 @@ fn encoder_counts_sequence_and_frames_parse_with_rust_mavlink() {
     }
 }
 
+/// Overlapping unknown-id candidates that each end on a marker (v2 headers of id 0xFCxxxx
+/// interleaved with v1 markers), a valid HEARTBEAT every 240 bytes: every frame is found, and
+/// each position is examined at most once (it was once per overlapping candidate, ~2 000
+/// times for a 64 KB datagram).
+#[test]
+fn overlapping_unknown_candidates_cost_linear_work_and_lose_no_frame() {
+    let hb = encode_v2(gcs(), &heartbeat());
+    let mut buf = Vec::new();
+    let mut frames = 0;
+    while buf.len() + 240 + hb.len() <= 64_000 {
+        for _ in 0..60 {
+            buf.extend_from_slice(&[0xFD, 0xFC, 0x00, 0xFE]);
+        }
+        buf.extend_from_slice(&hb);
+        frames += 1;
+    }
+    let (items, c) = decode(&buf);
+    assert_eq!(items.len(), frames, "{c:?}");
+    assert!(items.iter().all(|d| msg(d) == &heartbeat()));
+    let work = unknown_id_scan_work(&buf);
+    assert!(work <= buf.len(), "{work} positions examined for {} bytes", buf.len());
+}
+
 proptest! {
     #[test]
     fn arbitrary_bytes_never_panic_and_are_all_accounted(bytes in proptest::collection::vec(any::<u8>(), 0..600)) {

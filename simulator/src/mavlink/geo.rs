@@ -49,7 +49,10 @@ impl Geodetic {
         let lat0 = self.lat_deg.to_radians();
         Vector3::new(
             (p.lat_deg - self.lat_deg).to_radians() * EARTH_RADIUS_M,
-            (p.lon_deg - self.lon_deg).to_radians() * EARTH_RADIUS_M * lat0.cos(),
+            // The shorter way round (across the antimeridian too).
+            ((p.lon_deg - self.lon_deg + 540.0).rem_euclid(360.0) - 180.0).to_radians()
+                * EARTH_RADIUS_M
+                * lat0.cos(),
             self.alt_amsl_m - p.alt_amsl_m,
         )
     }
@@ -92,7 +95,11 @@ mod tests {
         assert!((p.lon_deg - home.lon_deg - expect).abs() < 1e-12);
         assert_eq!(p.alt_mm(), 498_000);
         let back = home.ned_of(&p);
-        assert!((back - Vector3::new(100.0, 100.0, -10.0)).norm() < 1e-9, "{back}");
+        assert!((back - Vector3::new(100.0, 100.0, -10.0)).norm() < 1e-6, "{back}");
+        // Across the antimeridian: 0.002° of longitude, not 359.998°.
+        let fiji = Geodetic { lat_deg: -17.0, lon_deg: 179.999, alt_amsl_m: 0.0 };
+        let east = fiji.ned_of(&Geodetic { lon_deg: -179.999, ..fiji });
+        assert!(east.y > 0.0 && east.y < 300.0, "{east}");
         assert!(home.is_valid());
         assert!(!Geodetic { lat_deg: 89.0, ..home }.is_valid());
     }

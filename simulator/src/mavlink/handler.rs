@@ -24,8 +24,9 @@ use crate::autopilot::{
     AutopilotCommand, CommandOutcome, OffboardSetpoint, ParamError, ParamTable, ParamValue,
 };
 
-/// Most replies one datagram's requests may queue: a parameter list is ~100 replies, and one
-/// 64 KB datagram can hold 4 600 list requests.
+/// Most replies a datagram's `PARAM_REQUEST_LIST`s may queue: a list is ~100 replies, and one
+/// 64 KB datagram can hold 4 600 list requests. (Every other request is answered with one or
+/// two messages, so a datagram's replies stay within a few thousand.)
 pub const MAX_REPLIES_PER_DATAGRAM: usize = 2048;
 
 /// What the endpoint needs from the autopilot side.

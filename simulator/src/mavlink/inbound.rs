@@ -221,11 +221,13 @@ pub fn setpoint_from_global_int(
 }
 
 /// `MAV_CMD_DO_REPOSITION` (MAVSDK's `goto_location`, a ground station's "go here"): p1
-/// ground speed (m/s, ≤ 0 or NaN: the default), p4 yaw (deg, NaN: keep), p5/p6 latitude and
-/// longitude (deg; in `COMMAND_INT` x/y in 1e-7 deg; NaN or `INT32_MAX`: stay), p7 altitude
-/// (AMSL; above home in a relative-altitude `COMMAND_INT`; NaN: keep). The target is local
-/// NED with NaN where it keeps the vehicle's own. `None` for coordinates off the globe or an
-/// infinite value.
+/// ground speed (m/s, ≤ 0 or NaN: the default), p4 yaw (rad, as the spec, MAVSDK and PX4
+/// have it; NaN: keep), p5/p6 latitude and longitude (deg; in `COMMAND_INT` x/y in 1e-7 deg;
+/// NaN or `INT32_MAX`: stay), p7 altitude (AMSL; above home in a relative-altitude
+/// `COMMAND_INT`; NaN: keep). The target is local NED with NaN where it keeps the vehicle's
+/// own. `None` for coordinates off the globe, an infinite value, or a `COMMAND_INT` frame
+/// that is neither global AMSL nor global relative (terrain heights are not known here;
+/// local frames carry no coordinates).
 #[allow(deprecated)]
 fn reposition(req: &CommandRequest, origin: &Geodetic) -> Option<AutopilotCommand> {
     let p = &req.params;
@@ -234,10 +236,11 @@ fn reposition(req: &CommandRequest, origin: &Geodetic) -> Option<AutopilotComman
         Some((x, y)) => (f64::from(x) * 1e-7, f64::from(y) * 1e-7),
         None => (f64::from(p[4]), f64::from(p[5])),
     };
-    let relative = matches!(
-        req.frame,
-        Some(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
-    );
+    let relative = match req.frame {
+        None | Some(MavFrame::MAV_FRAME_GLOBAL | MavFrame::MAV_FRAME_GLOBAL_INT) => false,
+        Some(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) => true,
+        Some(_) => return None,
+    };
     let alt_amsl_m = f64::from(p[6]) + if relative { origin.alt_amsl_m } else { 0.0 };
     if [lat_deg, lon_deg, alt_amsl_m, f64::from(p[3]), f64::from(p[0])].iter().any(|v| v.is_infinite()) {
         return None;
@@ -256,7 +259,7 @@ fn reposition(req: &CommandRequest, origin: &Geodetic) -> Option<AutopilotComman
         if horizontal { ned.y } else { f64::NAN },
         if alt_amsl_m.is_nan() { f64::NAN } else { ned.z },
     );
-    let yaw_rad = p[3].is_finite().then(|| f64::from(p[3]).to_radians());
+    let yaw_rad = p[3].is_finite().then(|| f64::from(p[3]));
     let speed_m_s = (p[0].is_finite() && p[0] > 0.0).then_some(f64::from(p[0]));
     Some(AutopilotCommand::Reposition { target_ned, yaw_rad, speed_m_s })
 }

@@ -517,7 +517,10 @@ fn reposition_maps_coordinates_to_local_ned_and_keeps_what_is_not_given() {
     let req = CommandRequest {
         frame: Some(MavFrame::MAV_FRAME_GLOBAL),
         xy_int: Some((here.lat_e7(), here.lon_e7())),
-        ..long(MavCmd::MAV_CMD_DO_REPOSITION, [-1.0, 1.0, 0.0, 90.0, 0.0, 0.0, here.alt_amsl_m as f32])
+        ..long(
+            MavCmd::MAV_CMD_DO_REPOSITION,
+            [-1.0, 1.0, 0.0, std::f32::consts::FRAC_PI_2, 0.0, 0.0, here.alt_amsl_m as f32],
+        )
     };
     let CommandPlan::Autopilot(AutopilotCommand::Reposition { target_ned, yaw_rad, speed_m_s }) =
         plan_command(&req, &origin)
@@ -525,7 +528,7 @@ fn reposition_maps_coordinates_to_local_ned_and_keeps_what_is_not_given() {
         panic!()
     };
     assert!((target_ned - Vector3::new(10.0, -5.0, -7.0)).norm() < 0.02, "{target_ned}");
-    assert_eq!((yaw_rad, speed_m_s), (Some(std::f64::consts::FRAC_PI_2), None));
+    assert_eq!((yaw_rad, speed_m_s), (Some(f64::from(std::f32::consts::FRAC_PI_2)), None), "yaw in radians");
     // Relative altitude only (no position: INT32_MAX), at 2 m/s.
     let req = CommandRequest {
         frame: Some(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT),
@@ -544,6 +547,15 @@ fn reposition_maps_coordinates_to_local_ned_and_keeps_what_is_not_given() {
     assert_eq!(plan_command(&bad, &origin), CommandPlan::Refuse(MavResult::MAV_RESULT_DENIED));
     let bad = long(MavCmd::MAV_CMD_DO_REPOSITION, [-1.0, 1.0, 0.0, 0.0, 47.0, 8.0, f32::INFINITY]);
     assert_eq!(plan_command(&bad, &origin), CommandPlan::Refuse(MavResult::MAV_RESULT_DENIED));
+    // Terrain heights and local frames: refused, not read as AMSL coordinates.
+    for frame in [MavFrame::MAV_FRAME_GLOBAL_TERRAIN_ALT, MavFrame::MAV_FRAME_LOCAL_NED] {
+        let req = CommandRequest { frame: Some(frame), ..req };
+        assert_eq!(
+            plan_command(&req, &origin),
+            CommandPlan::Refuse(MavResult::MAV_RESULT_DENIED),
+            "{frame:?}"
+        );
+    }
 }
 
 #[test]

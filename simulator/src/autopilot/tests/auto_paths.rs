@@ -202,6 +202,16 @@ fn reposition_flies_to_the_point_at_its_speed_and_holds_there() {
         assert!(peak < limit + 0.25 && peak > 0.9 * limit, "peak {peak} for {limit}");
         assert!((f.state().pos_ned - target).norm() < 0.1, "holds {} for {target}", f.state().pos_ned);
     }
+    // A heading: the vehicle turns to it.
+    let east = AutopilotCommand::Reposition {
+        target_ned: f.state().pos_ned,
+        yaw_rad: Some(std::f64::consts::FRAC_PI_2),
+        speed_m_s: None,
+    };
+    assert_eq!(f.cmd(east), CommandOutcome::Accepted);
+    f.run(5.0);
+    let yaw = crate::autopilot::control::attitude::yaw_of(&f.state().att_frd_to_ned);
+    assert!((yaw - std::f64::consts::FRAC_PI_2).abs() < 0.05, "yaw {yaw}");
     // Only the height given: the vehicle stays over its point.
     let xy = f.state().pos_ned.xy();
     assert_eq!(f.cmd(go(here, None)), CommandOutcome::Accepted);
@@ -211,4 +221,47 @@ fn reposition_flies_to_the_point_at_its_speed_and_holds_there() {
         "{}",
         f.state().pos_ned
     );
+}
+
+#[test]
+fn a_reposition_while_flying_to_the_last_one_carries_the_speed_on() {
+    let mut f = Flight::new();
+    f.airborne();
+    let cruise = f.ap.params().f(Param::MPC_XY_CRUISE);
+    let go = |target_ned| AutopilotCommand::Reposition { target_ned, yaw_rad: None, speed_m_s: None };
+    let ahead = |f: &Flight| f.state().pos_ned + Vector3::new(30.0, 0.0, 0.0);
+    // Up to cruise speed first, far from braking for the goal.
+    let far = f.state().pos_ned + Vector3::new(100.0, 0.0, 0.0);
+    assert_eq!(f.cmd(go(far)), CommandOutcome::Accepted);
+    f.run(6.0);
+    // Following a moving point: a new "go here" every 0.5 s, always 30 m ahead.
+    let mut slowest = f64::INFINITY;
+    for _ in 0..12 {
+        assert_eq!(f.cmd(go(ahead(&f))), CommandOutcome::Accepted);
+        for _ in 0..500 {
+            f.step();
+            slowest = slowest.min(f.state().vel_ned.x);
+        }
+    }
+    assert!(slowest > 0.9 * cruise, "slowed to {slowest} m/s between repositions (cruise {cruise})");
+}
+
+#[test]
+fn hold_entered_descending_near_the_ground_does_not_aim_below_it() {
+    let mut f = Flight::new();
+    f.airborne();
+    f.offboard(vel_sp([0.0, 0.0, 1.5]));
+    f.run_until(10.0, |f| f.alt() < 0.8).expect("descends");
+    assert_eq!(f.cmd(AutopilotCommand::SetMode(Px4Mode::AutoLoiter)), CommandOutcome::Accepted);
+    f.stream = None;
+    let modes::Task::Hold { point, .. } = f.ap.task else { panic!("{:?}", f.ap.task) };
+    assert!(-point.z > 0.3, "hold point {point} above the floor");
+    let mut lowest = f.alt();
+    for _ in 0..5000 {
+        f.step();
+        lowest = lowest.min(f.alt());
+    }
+    eprintln!("hold entered at 1.5 m/s down, 0.8 m up: lowest {lowest:.3} m, holds {:.3} m", f.alt());
+    assert!(lowest > 0.1 && f.status().armed, "touched down: lowest {lowest} m");
+    assert!((f.alt() + point.z).abs() < 0.1, "holds {} m for {}", f.alt(), -point.z);
 }
