@@ -37,7 +37,10 @@
 //! 346×260 hover (1.00–1.10, 6 pairs); over those runs and three alone, hd1280 hover gave
 //! 0.84–1.12× (median 0.95×, 13 runs) and davis346 hover 7.8–12.0× (median 11.2×, 6 runs).
 //! So ≥ 1× at 1280×720 is reached in some runs but not at the median, and ≥ 20× at 346×260
-//! is not met.
+//! is not met. A later recheck in a slow phase of the machine, paired against the build
+//! before it (the same event counts), gave hd1280 hover 0.75–0.83× and
+//! davis346 hover 8.6–9.3× (five runs of this build; the previous one, run in between,
+//! gave 0.80–0.81× and 8.9×).
 //! How the renders are spaced and what that costs in event fidelity:
 //! - A gate's silhouette is timed within a sample ([`render::edge_timing`]), so renders may be
 //!   up to 4 px of gate motion apart, but no more than 0.1 of the tube's apparent width,
