@@ -194,17 +194,25 @@ mod tests {
         )
     }
 
-    #[tokio::test]
-    async fn answers_the_autopilot_with_its_own_heartbeat_and_survives_garbage() {
-        let mut cfg = CompanionConfig::default();
+    type Running = tokio::task::JoinHandle<Result<DaemonSummary, DaemonError>>;
+
+    /// A daemon with `cfg` on a free loopback port: its address, its stop switch, its task.
+    async fn start(mut cfg: CompanionConfig) -> (SocketAddr, tokio::sync::oneshot::Sender<()>, Running) {
         cfg.mavlink.listen = "127.0.0.1:0".parse().unwrap();
-        cfg.mavlink.heartbeat_period_ms = 100;
         let daemon = Daemon::bind(cfg).await.unwrap();
         let addr = daemon.local_addr().unwrap();
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
         let task = tokio::spawn(daemon.run(async {
             stop_rx.await.ok();
         }));
+        (addr, stop_tx, task)
+    }
+
+    #[tokio::test]
+    async fn answers_the_autopilot_with_its_own_heartbeat_and_survives_garbage() {
+        let mut cfg = CompanionConfig::default();
+        cfg.mavlink.heartbeat_period_ms = 100;
+        let (addr, stop_tx, task) = start(cfg).await;
 
         let autopilot = UdpSocket::bind("127.0.0.1:0").await.unwrap();
         autopilot.send_to(&[0xFD, 0xFF, 0x00, 0x42], addr).await.unwrap();
@@ -238,16 +246,10 @@ mod tests {
     #[tokio::test]
     async fn reports_a_lost_autopilot_within_the_timeout_whatever_its_own_heartbeat_period() {
         let mut cfg = CompanionConfig::default();
-        cfg.mavlink.listen = "127.0.0.1:0".parse().unwrap();
         // Our own HEARTBEAT only every 10 s; the autopilot's may stop for 200 ms at most.
         cfg.mavlink.heartbeat_period_ms = 10_000;
         cfg.mavlink.heartbeat_timeout_ms = 200;
-        let daemon = Daemon::bind(cfg).await.unwrap();
-        let addr = daemon.local_addr().unwrap();
-        let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-        let task = tokio::spawn(daemon.run(async {
-            stop_rx.await.ok();
-        }));
+        let (addr, stop_tx, task) = start(cfg).await;
         let autopilot = UdpSocket::bind("127.0.0.1:0").await.unwrap();
         autopilot.send_to(&autopilot_heartbeat(), addr).await.unwrap();
         // One HEARTBEAT, then silence for 5 timeouts: the loss is due after 200–250 ms.

@@ -91,24 +91,13 @@ impl WorldConfig {
     /// at any depths. [`WorldConfig::validate`] asks for 0; a scenario asks for the vehicle's
     /// bounding diameter, so that it fits between two rings.
     pub fn check_gate_spacing(&self, clearance_m: f64) -> Result<(), WorldError> {
-        for (j, b) in self.gates.iter().enumerate() {
-            for (i, a) in self.gates[..j].iter().enumerate() {
-                if let Some(gap) = b.too_close_to(a, clearance_m) {
-                    return Err(WorldError::Invalid {
-                        field: format!("gates[{j}].depth_m"),
-                        reason: format!(
-                            "gate {j} at {} m is {} m from gate {i} at {} m, whose ring sweeps across \
-                             the same East–Down extent; their planes must be at least {gap} m apart \
-                             (both tube radii + {clearance_m} m)",
-                            b.depth_m,
-                            (b.depth_m - a.depth_m).abs(),
-                            a.depth_m
-                        ),
-                    });
-                }
-            }
-        }
-        Ok(())
+        self.check_pairs(
+            |b, a| b.too_close_to(a, clearance_m),
+            &format!(
+                "whose ring sweeps across the same East–Down extent; their planes must be at least \
+                 {{gap}} m apart (both tube radii + {clearance_m} m)"
+            ),
+        )
     }
 
     /// Gate planes must be at least both tube radii plus `clearance_m` apart, whatever the
@@ -116,18 +105,35 @@ impl WorldConfig {
     /// through one plane after the other. A scenario asks this with the vehicle's bounding
     /// diameter.
     pub fn check_course_spacing(&self, clearance_m: f64) -> Result<(), WorldError> {
+        self.check_pairs(
+            |b, a| b.too_close_on_course(a, clearance_m),
+            &format!(
+                "on a course through both, their planes must be at least {{gap}} m apart (both tube \
+                 radii + {clearance_m} m), so that the vehicle can move from one ring to the other \
+                 between them"
+            ),
+        )
+    }
+
+    /// The first pair of gates (later `b`, earlier `a`) for which `too_close(b, a)` gives the
+    /// gap their planes would need, as an error naming the later gate's depth; `why` says
+    /// what the rule is (`{gap}` stands for the gap).
+    fn check_pairs(
+        &self,
+        too_close: impl Fn(&GateConfig, &GateConfig) -> Option<f64>,
+        why: &str,
+    ) -> Result<(), WorldError> {
         for (j, b) in self.gates.iter().enumerate() {
             for (i, a) in self.gates[..j].iter().enumerate() {
-                if let Some(gap) = b.too_close_on_course(a, clearance_m) {
+                if let Some(gap) = too_close(b, a) {
                     return Err(WorldError::Invalid {
                         field: format!("gates[{j}].depth_m"),
                         reason: format!(
-                            "gate {j} at {} m is {} m from gate {i} at {} m; on a course through both, \
-                             their planes must be at least {gap} m apart (both tube radii + {clearance_m} m), \
-                             so that the vehicle can move from one ring to the other between them",
+                            "gate {j} at {} m is {} m from gate {i} at {} m, {}",
                             b.depth_m,
                             (b.depth_m - a.depth_m).abs(),
-                            a.depth_m
+                            a.depth_m,
+                            why.replace("{gap}", &gap.to_string())
                         ),
                     });
                 }
