@@ -109,12 +109,19 @@ async fn autopilot_sends_first_answers_the_sender_and_survives_garbage() {
     assert!(summary.sim_time_s > 0.0);
 }
 
-/// Costs 1 ms of wall time per physics step: the machine can do 1× real time at most.
-struct Slow;
+/// Costs 1 ms of wall time per physics step: the machine can do 1× real time at most. Counts
+/// the steps taken once `stop_asked` is set.
+struct Slow {
+    stop_asked: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    steps_after: std::sync::Arc<std::sync::atomic::AtomicU64>,
+}
 
 impl StepObserver for Slow {
     fn on_step(&mut self, _sim: &Sim) {
         std::thread::sleep(Duration::from_millis(1));
+        if self.stop_asked.load(std::sync::atomic::Ordering::SeqCst) {
+            self.steps_after.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        }
     }
 }
 
@@ -129,17 +136,23 @@ async fn a_pace_the_machine_cannot_keep_still_stops_promptly() {
     cfg.mavlink.api.remote = "127.0.0.1:9".parse().unwrap();
     cfg.log.counters_interval_s = 0.0;
     cfg.clock.mode = ClockMode::Accelerated(1000.0);
-    let runner = Runner::bind(sim(), &cfg, vec![Box::new(Slow)]).await.unwrap();
+    let stop_asked = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let steps_after = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let slow = Slow { stop_asked: stop_asked.clone(), steps_after: steps_after.clone() };
+    let runner = Runner::bind(sim(), &cfg, vec![Box::new(slow)]).await.unwrap();
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let task = tokio::spawn(runner.run(stop_rx));
     tokio::time::sleep(Duration::from_millis(300)).await;
-    let asked = std::time::Instant::now();
+    stop_asked.store(true, std::sync::atomic::Ordering::SeqCst);
     stop_tx.send(()).unwrap();
     let summary = timeout(WAIT, task).await.expect("runner stops").unwrap().unwrap();
-    // A turn lasts MAX_TURN (20 ms) plus one step here; without the limit the first turn
-    // alone took 2 s of catching up, and the stop came seconds late.
-    let took = asked.elapsed();
-    assert!(took < Duration::from_secs(1), "stopped {took:?} after the signal");
+    // A turn stops stepping after MAX_TURN (20 ms: at most 21 steps of 1 ms here) and then
+    // serves the signal: the rest of the turn it came in, and one more turn if it came just
+    // as a turn ended. Without the limit the first turn alone would take 250 000 steps, and
+    // the stop come thousands of steps late.
+    let after = steps_after.load(std::sync::atomic::Ordering::SeqCst);
+    let per_turn = MAX_TURN.as_millis() as u64 + 1;
+    assert!(after <= 2 * per_turn, "{after} steps after the stop signal (a turn: {per_turn})");
     assert!(summary.steps > 10, "{summary:?}");
 }
 
