@@ -335,7 +335,8 @@ impl ZenohPublisher {
     }
 
     /// Waits (at most `timeout`) for the publishing threads to send what is queued — they
-    /// stop once the [`StreamSender`] is dropped — then closes the session.
+    /// stop once the [`StreamSender`] is dropped — then closes the session and logs the final
+    /// counts (after closing, so that the puts it cut short are counted too).
     pub async fn close(mut self, timeout: Duration) -> Result<(), ZenohPubError> {
         let threads = std::mem::take(&mut self.threads);
         let joined = tokio::task::spawn_blocking(move || {
@@ -351,11 +352,22 @@ impl ZenohPublisher {
                 }
             }
         });
-        if tokio::time::timeout(timeout, joined).await.is_err() {
+        let mut joined = joined;
+        let busy = tokio::time::timeout(timeout, &mut joined).await.is_err();
+        if busy {
             tracing::warn!(
                 timeout_s = timeout.as_secs_f64(),
                 "zenoh publishing threads still busy; closing anyway"
             );
+        }
+        if let Some(q) = self.queryable.take() {
+            let _ = q.undeclare().await;
+        }
+        let closed = self.session.close().await.map_err(zerr("closing the session"));
+        if busy {
+            // Closing releases a put blocked on a stalled subscriber (it fails and is counted):
+            // give the threads a moment to finish before the count is taken.
+            let _ = tokio::time::timeout(Duration::from_secs(1), joined).await;
         }
         // The last word on what went out and what was lost (a put refused while closing is
         // counted here and nowhere else).
@@ -370,10 +382,7 @@ impl ZenohPublisher {
             dvs_events = c.get("dvs_events").copied().unwrap_or(0),
             "zenoh publishers stopped"
         );
-        if let Some(q) = self.queryable.take() {
-            let _ = q.undeclare().await;
-        }
-        self.session.close().await.map_err(zerr("closing the session"))
+        closed
     }
 }
 
