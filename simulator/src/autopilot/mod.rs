@@ -383,6 +383,21 @@ impl Autopilot {
             min_thrust: false,
             vel_up_limit_m_s: f64::INFINITY,
         };
+        if let Some(target) = nav.attitude {
+            // Offboard attitude: thrust is the client's; on the ground it lifts off once it
+            // asks for more than hover thrust (after the spool-up).
+            self.takeoff_ramp_start_s = None;
+            let spooled = t_s - self.arming.armed_at_s() >= self.params.f(Param::COM_SPOOLUP_TIME);
+            if self.land.landed() && !(spooled && target.thrust_frac > self.controller.hover_thrust_frac()) {
+                self.feedback.thrust_frac = 0.0;
+                self.feedback.vel_sp_down_m_s = f64::NAN;
+                return self.controller.idle();
+            }
+            let out = self.controller.update_attitude(dt, state, &target, &self.params);
+            self.feedback.thrust_frac = out.thrust_frac;
+            self.feedback.vel_sp_down_m_s = f64::NAN;
+            return out.command;
+        }
         if self.land.landed() && self.takeoff_ramp_start_s.is_none() {
             let spooled = t_s - self.arming.armed_at_s() >= self.params.f(Param::COM_SPOOLUP_TIME);
             if !(spooled && wants_takeoff(&nav.sp, state)) {

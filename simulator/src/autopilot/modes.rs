@@ -19,8 +19,8 @@ use nalgebra::{Vector2, Vector3};
 
 use crate::vehicle::VehicleState;
 
-use super::control::TrajectorySetpoint;
 use super::control::attitude::yaw_of;
+use super::control::{AttitudeTarget, TrajectorySetpoint};
 use super::offboard::OffboardSetpoint;
 use super::params::{Param, ParamTable};
 
@@ -77,6 +77,8 @@ pub struct NavOutput {
     pub auto_mode: bool,
     /// The mode's own cruise speed, if not `MPC_XY_CRUISE`, m/s.
     pub cruise_m_s: Option<f64>,
+    /// An offboard attitude target to fly instead of `sp`.
+    pub attitude: Option<AttitudeTarget>,
     /// Climbing out after takeoff (reported as `MAV_LANDED_STATE_TAKEOFF`).
     pub taking_off: bool,
     /// Descending to land (reported as `MAV_LANDED_STATE_LANDING`).
@@ -461,6 +463,7 @@ impl Task {
             sp: TrajectorySetpoint::hold(state.pos_ned, yaw_of(&state.att_frd_to_ned)),
             auto_mode: true,
             cruise_m_s: None,
+            attitude: None,
             taking_off: false,
             landing: false,
             event: None,
@@ -566,7 +569,11 @@ impl Task {
             }
             Task::Offboard { yaw } => {
                 out.auto_mode = false;
-                if let Some(sp) = offboard {
+                if let Some(att) = offboard.and_then(|sp| sp.attitude) {
+                    // The heading to keep if a position or velocity setpoint follows.
+                    *yaw = yaw_of(&state.att_frd_to_ned);
+                    out.attitude = Some(att);
+                } else if let Some(sp) = offboard {
                     if sp.yaw_rad.is_none()
                         && let Some(rate) = sp.yaw_rate_rad_s
                     {

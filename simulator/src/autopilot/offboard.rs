@@ -10,7 +10,7 @@
 
 use nalgebra::Vector3;
 
-use super::control::TrajectorySetpoint;
+use super::control::{AttitudeTarget, TrajectorySetpoint};
 
 /// Setpoints must come closer together than this to count as streaming (more than 2 Hz).
 pub const STREAM_MAX_GAP_S: f64 = 0.5;
@@ -26,6 +26,9 @@ pub const STREAM_MIN_DURATION_S: f64 = 1.0;
 /// with a horizontal velocity. Every axis needs one of them, and North and East must be
 /// given alike (both positions or neither, both velocities or neither). Each with yaw, yaw
 /// rate or neither (then the heading is held).
+///
+/// Or, instead of all of that, an attitude or body-rate target with a thrust
+/// (`SET_ATTITUDE_TARGET`), which bypasses the position and velocity loops.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct OffboardSetpoint {
     pub pos_ned: Option<Vector3<f64>>,
@@ -33,6 +36,7 @@ pub struct OffboardSetpoint {
     pub accel_ned: Option<Vector3<f64>>,
     pub yaw_rad: Option<f64>,
     pub yaw_rate_rad_s: Option<f64>,
+    pub attitude: Option<AttitudeTarget>,
 }
 
 /// Why a setpoint was refused.
@@ -44,6 +48,9 @@ pub enum SetpointRejection {
     SplitHorizontal,
     /// A given component is infinite, or a given yaw or yaw rate is not a number.
     NotFinite,
+    /// An attitude target comes with a position, velocity, acceleration or yaw, or its thrust
+    /// is outside 0..=1, or its attitude or rates are not finite.
+    BadAttitude,
 }
 
 /// `v`'s components, NaN where `v` is not given.
@@ -54,6 +61,20 @@ fn axes(v: Option<Vector3<f64>>) -> Vector3<f64> {
 impl OffboardSetpoint {
     /// Check that the setpoint can be flown.
     pub fn validate(&self) -> Result<(), SetpointRejection> {
+        if let Some(att) = &self.attitude {
+            let alone = self.pos_ned.is_none()
+                && self.vel_ned.is_none()
+                && self.accel_ned.is_none()
+                && self.yaw_rad.is_none()
+                && self.yaw_rate_rad_s.is_none();
+            let finite = att.att_frd_to_ned.is_none_or(|q| q.coords.iter().all(|c| c.is_finite()))
+                && att.rates_frd.iter().all(|c| c.is_finite());
+            return if alone && finite && (0.0..=1.0).contains(&att.thrust_frac) {
+                Ok(())
+            } else {
+                Err(SetpointRejection::BadAttitude)
+            };
+        }
         let (p, v, a) = (axes(self.pos_ned), axes(self.vel_ned), axes(self.accel_ned));
         let no_inf = |v: Vector3<f64>| v.iter().all(|c| !c.is_infinite());
         let f_ok = |v: Option<f64>| v.is_none_or(f64::is_finite);

@@ -16,7 +16,7 @@ use super::codec::Decoded;
 use super::geo::Geodetic;
 use super::inbound::{
     CommandPlan, CommandRequest, SetpointReject, mav_result, mode_from_set_mode, plan_command,
-    setpoint_from_global_int, setpoint_from_local_ned,
+    setpoint_from_attitude_target, setpoint_from_global_int, setpoint_from_local_ned,
 };
 use super::params::{decode_set_value, param_name, param_value, param_value_at, param_value_named};
 use super::streams::{IntervalError, Stream, StreamSchedule};
@@ -188,6 +188,10 @@ impl Handler {
             }
             MavMessage::SET_POSITION_TARGET_GLOBAL_INT(sp) => {
                 let setpoint = setpoint_from_global_int(&sp, &self.origin);
+                self.offboard_setpoint(setpoint, port);
+            }
+            MavMessage::SET_ATTITUDE_TARGET(sp) => {
+                let setpoint = setpoint_from_attitude_target(&sp);
                 self.offboard_setpoint(setpoint, port);
             }
             MavMessage::PARAM_REQUEST_LIST(_) => {

@@ -6,11 +6,11 @@
 //! mode unpacked; `SET_POSITION_TARGET_LOCAL_NED` is accepted in `MAV_FRAME_LOCAL_NED`, and
 //! in `MAV_FRAME_BODY_NED` for velocity and acceleration (rotated by the current attitude),
 //! with the axes its `type_mask` selects; `SET_POSITION_TARGET_GLOBAL_INT` is turned into the
-//! same.
+//! same, `SET_ATTITUDE_TARGET` into an attitude or body-rate target.
 
 use mavlink::dialects::common::{
-    COMMAND_INT_DATA, COMMAND_LONG_DATA, MavCmd, MavFrame, MavResult, SET_POSITION_TARGET_GLOBAL_INT_DATA,
-    SET_POSITION_TARGET_LOCAL_NED_DATA,
+    COMMAND_INT_DATA, COMMAND_LONG_DATA, MavCmd, MavFrame, MavResult, SET_ATTITUDE_TARGET_DATA,
+    SET_POSITION_TARGET_GLOBAL_INT_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use nalgebra::{UnitQuaternion, Vector3};
 use neuronav_protocol::px4::{
@@ -18,6 +18,7 @@ use neuronav_protocol::px4::{
 };
 
 use super::geo::Geodetic;
+use crate::autopilot::control::AttitudeTarget;
 use crate::autopilot::offboard::SetpointRejection;
 use crate::autopilot::{AutopilotCommand, CommandOutcome, OffboardSetpoint};
 
@@ -349,6 +350,65 @@ pub fn setpoint_from_local_ned(
         accel_ned,
         yaw_rad: scalar(type_mask::YAW_IGNORE, m.yaw)?,
         yaw_rate_rad_s: scalar(type_mask::YAW_RATE_IGNORE, m.yaw_rate)?,
+        attitude: None,
+    };
+    sp.validate().map_err(SetpointReject::Unflyable)?;
+    Ok(sp)
+}
+
+/// `SET_ATTITUDE_TARGET`'s `type_mask` bits.
+mod attitude_mask {
+    pub const ROLL_RATE_IGNORE: u8 = 1;
+    pub const PITCH_RATE_IGNORE: u8 = 2;
+    pub const YAW_RATE_IGNORE: u8 = 4;
+    pub const THRUST_BODY_SET: u8 = 32;
+    pub const THROTTLE_IGNORE: u8 = 64;
+    pub const ATTITUDE_IGNORE: u8 = 128;
+}
+
+/// Converts a `SET_ATTITUDE_TARGET` (MAVSDK's `set_attitude`, `set_attitude_rate`) into an
+/// offboard attitude target, as PX4 does: with the attitude used, `q` (w, x, y, z; body FRD
+/// to NED, normalised) with the body yaw rate as feed-forward; otherwise the body rates (an
+/// ignored axis is 0), both with the collective `thrust` (0..=1). Refused: the throttle
+/// ignored (nothing to lift with), a body thrust vector (`THRUST_BODY_SET`), nothing used, a
+/// quaternion that is not finite or not near unit length, and non-finite rates.
+pub fn setpoint_from_attitude_target(
+    m: &SET_ATTITUDE_TARGET_DATA,
+) -> Result<OffboardSetpoint, SetpointReject> {
+    use attitude_mask as A;
+    let mask = m.type_mask.bits();
+    let refuse = Err(SetpointReject::Mask(u16::from(mask)));
+    let rates_ignored = A::ROLL_RATE_IGNORE | A::PITCH_RATE_IGNORE | A::YAW_RATE_IGNORE;
+    let use_attitude = mask & A::ATTITUDE_IGNORE == 0;
+    if mask & (A::THROTTLE_IGNORE | A::THRUST_BODY_SET) != 0
+        || (!use_attitude && mask & rates_ignored == rates_ignored)
+    {
+        return refuse;
+    }
+    let rate = |bit: u8, v: f32| if mask & bit != 0 { 0.0 } else { f64::from(v) };
+    let rates_frd = Vector3::new(
+        rate(A::ROLL_RATE_IGNORE, m.body_roll_rate),
+        rate(A::PITCH_RATE_IGNORE, m.body_pitch_rate),
+        rate(A::YAW_RATE_IGNORE, m.body_yaw_rate),
+    );
+    let att_frd_to_ned = if use_attitude {
+        let q = nalgebra::Quaternion::new(
+            f64::from(m.q[0]),
+            f64::from(m.q[1]),
+            f64::from(m.q[2]),
+            f64::from(m.q[3]),
+        );
+        let norm = q.norm();
+        if !(norm.is_finite() && (norm - 1.0).abs() < 0.1) {
+            return Err(SetpointReject::NotFinite);
+        }
+        Some(UnitQuaternion::from_quaternion(q))
+    } else {
+        None
+    };
+    let sp = OffboardSetpoint {
+        attitude: Some(AttitudeTarget { att_frd_to_ned, rates_frd, thrust_frac: f64::from(m.thrust) }),
+        ..OffboardSetpoint::default()
     };
     sp.validate().map_err(SetpointReject::Unflyable)?;
     Ok(sp)

@@ -597,3 +597,46 @@ fn global_int_setpoints_become_local_positions() {
     b.send(MavMessage::SET_POSITION_TARGET_GLOBAL_INT(global(MavFrame::MAV_FRAME_GLOBAL, 492.0)));
     assert_eq!(b.handler.counters.setpoints_accepted, 1);
 }
+
+#[test]
+fn attitude_targets_map_like_px4() {
+    let q = nalgebra::UnitQuaternion::from_euler_angles(0.1, -0.2, 0.3);
+    let c = q.coords; // (x, y, z, w)
+    let target = |mask: u8, thrust: f32| SET_ATTITUDE_TARGET_DATA {
+        time_boot_ms: 0,
+        q: [c.w as f32, c.x as f32, c.y as f32, c.z as f32],
+        body_roll_rate: 0.1,
+        body_pitch_rate: 0.2,
+        body_yaw_rate: 0.3,
+        thrust,
+        target_system: 1,
+        target_component: 1,
+        type_mask: AttitudeTargetTypemask::from_bits_retain(mask),
+        thrust_body: [0.0; 3],
+    };
+    // MAVSDK's set_attitude: attitude and thrust, rates ignored.
+    let sp = setpoint_from_attitude_target(&target(0b0000_0111, 0.6)).unwrap();
+    let a = sp.attitude.unwrap();
+    assert!(a.att_frd_to_ned.unwrap().angle_to(&q) < 1e-6);
+    assert_eq!((a.rates_frd, a.thrust_frac), (Vector3::zeros(), f64::from(0.6f32)));
+    // set_attitude_rate: rates and thrust, attitude ignored.
+    let sp = setpoint_from_attitude_target(&target(0b1000_0000, 0.5)).unwrap();
+    let a = sp.attitude.unwrap();
+    assert!(a.att_frd_to_ned.is_none());
+    assert!((a.rates_frd - Vector3::new(0.1, 0.2, 0.3)).norm() < 1e-6);
+    // Refused: nothing used, no throttle, a thrust above 1, a broken quaternion.
+    assert!(setpoint_from_attitude_target(&target(0b1000_0111, 0.5)).is_err());
+    assert!(setpoint_from_attitude_target(&target(0b0100_0111, 0.5)).is_err());
+    assert_eq!(
+        setpoint_from_attitude_target(&target(0b0000_0111, 1.5)),
+        Err(SetpointReject::Unflyable(SetpointRejection::BadAttitude))
+    );
+    let mut broken = target(0b0000_0111, 0.5);
+    broken.q = [0.0; 4];
+    assert_eq!(setpoint_from_attitude_target(&broken), Err(SetpointReject::NotFinite));
+    // Through the handler, into the autopilot's stream.
+    let mut b = Bench::new();
+    b.send(MavMessage::SET_ATTITUDE_TARGET(target(0b0000_0111, 0.6)));
+    b.send(MavMessage::SET_ATTITUDE_TARGET(broken));
+    assert_eq!((b.handler.counters.setpoints_accepted, b.handler.counters.setpoints_rejected), (1, 1));
+}

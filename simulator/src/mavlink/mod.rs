@@ -3,9 +3,9 @@
 //! Pure pieces, each testable without sockets:
 //! - [`codec`]: datagrams ↔ frames (rust-mavlink `common`, MAVLink 1 and 2 in, 2 out), with
 //!   counters for everything rejected (noise, bad CRC, unknown ids, truncation).
-//! - [`inbound`]: what a command (`DO_REPOSITION` included), mode request or
-//!   `SET_POSITION_TARGET_LOCAL_NED` means to the autopilot; autopilot outcomes →
-//!   `MAV_RESULT`.
+//! - [`inbound`]: what a command (`DO_REPOSITION` included), mode request or offboard
+//!   setpoint (`SET_POSITION_TARGET_LOCAL_NED`, `_GLOBAL_INT`, `SET_ATTITUDE_TARGET`) means to
+//!   the autopilot; autopilot outcomes → `MAV_RESULT`.
 //! - [`handler`]: applies decoded messages to the autopilot and a link's stream schedule,
 //!   producing the replies (COMMAND_ACK, PARAM_VALUE, requested messages).
 //! - [`params`]: the parameter protocol's encoding (PX4's bytewise integers).

@@ -10,7 +10,7 @@ pub mod mixer;
 pub mod position;
 pub mod rate;
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 use crate::airframe::{Airframe, GRAVITY_M_S2};
 use crate::vehicle::{MotorCommand, VehicleState};
@@ -38,6 +38,34 @@ impl TrajectorySetpoint {
     /// Hold `pos_ned` at heading `yaw_rad`.
     pub fn hold(pos_ned: Vector3<f64>, yaw_rad: f64) -> Self {
         Self { pos_ned, vel_ned: Vector3::zeros(), acc_ned: Vector3::zeros(), yaw_rad, yaw_rate_rad_s: 0.0 }
+    }
+}
+
+/// An offboard attitude or body-rate target (PX4's `SET_ATTITUDE_TARGET`): the position and
+/// velocity loops are bypassed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeTarget {
+    /// Attitude to hold, body FRD to NED; `None`: fly `rates_frd`.
+    pub att_frd_to_ned: Option<UnitQuaternion<f64>>,
+    /// Body rates, FRD, rad/s: the setpoint without an attitude; with one, its yaw rate is
+    /// the yaw-rate feed-forward.
+    pub rates_frd: Vector3<f64>,
+    /// Collective thrust as a fraction of the maximum, 0..=1 (held within `MPC_THR_MIN` and
+    /// `MPC_THR_MAX`).
+    pub thrust_frac: f64,
+}
+
+/// The attitude loop's gains and rate limits from the parameters.
+fn attitude_gains(params: &ParamTable) -> AttitudeGains {
+    AttitudeGains {
+        p: Vector3::new(params.f(Param::MC_ROLL_P), params.f(Param::MC_PITCH_P), params.f(Param::MC_YAW_P)),
+        yaw_weight: params.f(Param::MC_YAW_WEIGHT),
+        rate_max: Vector3::new(
+            params.f(Param::MC_ROLLRATE_MAX),
+            params.f(Param::MC_PITCHRATE_MAX),
+            params.f(Param::MC_YAWRATE_MAX),
+        )
+        .map(f64::to_radians),
     }
 }
 
@@ -202,26 +230,50 @@ impl Controller {
         let collective = thrust.thrust_ned_n.norm();
         let body_z = if collective > 1e-9 { -thrust.thrust_ned_n / collective } else { Vector3::z() };
         let q_sp = attitude::attitude_from_body_z(&body_z, yaw_sp);
-        let att_gains = AttitudeGains {
-            p: Vector3::new(
-                params.f(Param::MC_ROLL_P),
-                params.f(Param::MC_PITCH_P),
-                params.f(Param::MC_YAW_P),
-            ),
-            yaw_weight: params.f(Param::MC_YAW_WEIGHT),
-            rate_max: Vector3::new(
-                params.f(Param::MC_ROLLRATE_MAX),
-                params.f(Param::MC_PITCHRATE_MAX),
-                params.f(Param::MC_YAWRATE_MAX),
-            )
-            .map(f64::to_radians),
-        };
         let yaw_rate_ff = if sp.yaw_rate_rad_s.is_finite() { sp.yaw_rate_rad_s } else { 0.0 };
-        let rate_sp = attitude::rate_setpoint(&q, &q_sp, yaw_rate_ff, &att_gains);
+        let rate_sp = attitude::rate_setpoint(&q, &q_sp, yaw_rate_ff, &attitude_gains(params));
+        let (command, collective) = self.rates_to_motors(dt_s, state, &rate_sp, collective);
+        ControlOutput { command, thrust_frac: collective / max_col, vel_sp_ned: thrust.vel_sp_ned }
+    }
+
+    /// One step of the attitude and rate loops for an offboard [`AttitudeTarget`], bypassing
+    /// the position and velocity loops (whose integrator is reset: it would hold a stale
+    /// value when they take over again).
+    pub fn update_attitude(
+        &mut self,
+        dt_s: f64,
+        state: &VehicleState,
+        target: &AttitudeTarget,
+        params: &ParamTable,
+    ) -> ControlOutput {
+        self.position.reset();
+        let max_col = self.mixer.max_collective_n();
+        let thr_min = params.f(Param::MPC_THR_MIN);
+        let thr_max = params.f(Param::MPC_THR_MAX).max(thr_min);
+        let collective = target.thrust_frac.clamp(thr_min, thr_max) * max_col;
+        let rates = target.rates_frd.map(|r| if r.is_finite() { r } else { 0.0 });
+        let rate_sp = match target.att_frd_to_ned {
+            Some(q_sp) => {
+                attitude::rate_setpoint(&state.att_frd_to_ned, &q_sp, rates.z, &attitude_gains(params))
+            }
+            None => rates,
+        };
+        let (command, collective) = self.rates_to_motors(dt_s, state, &rate_sp, collective);
+        ControlOutput { command, thrust_frac: collective / max_col, vel_sp_ned: Vector3::repeat(f64::NAN) }
+    }
+
+    /// The rate loop and the mixer: motor commands and the collective thrust (N) they carry.
+    fn rates_to_motors(
+        &mut self,
+        dt_s: f64,
+        state: &VehicleState,
+        rate_sp: &Vector3<f64>,
+        collective: f64,
+    ) -> (MotorCommand, f64) {
         let torque = self.rate.update(
             dt_s,
             &state.omega_frd,
-            &rate_sp,
+            rate_sp,
             &self.inertia,
             &self.rate_gains,
             &self.saturated,
@@ -235,10 +287,6 @@ impl Controller {
         };
         let out = self.mixer.mix(collective, &torque);
         self.saturated = out.saturated;
-        ControlOutput {
-            command: out.command,
-            thrust_frac: collective / max_col,
-            vel_sp_ned: thrust.vel_sp_ned,
-        }
+        (out.command, collective)
     }
 }

@@ -100,6 +100,7 @@ fn offboard_position_is_reached_with_yaw() {
                 accel_ned: Some(a),
                 yaw_rad: Some(1.0),
                 yaw_rate_rad_s: None,
+                attitude: None,
             };
             f.ap.set_offboard_setpoint(f.t(), sp);
             f.stream = None;
@@ -284,4 +285,55 @@ fn offboard_height_with_horizontal_velocity_is_flown_axis_by_axis() {
     assert_eq!(f.status().mode, Px4Mode::Offboard);
     assert!((f.alt() - 4.0).abs() < 0.1, "holds the height: {} m", f.alt());
     assert!((s.vel_ned.x - 1.0).abs() < 0.05 && s.vel_ned.y.abs() < 0.05, "flies North: {}", s.vel_ned);
+}
+
+/// An offboard attitude target with a thrust.
+fn attitude_sp(
+    att_frd_to_ned: Option<nalgebra::UnitQuaternion<f64>>,
+    rates: [f64; 3],
+    thrust_frac: f64,
+) -> OffboardSetpoint {
+    OffboardSetpoint {
+        attitude: Some(control::AttitudeTarget {
+            att_frd_to_ned,
+            rates_frd: Vector3::from(rates),
+            thrust_frac,
+        }),
+        ..Default::default()
+    }
+}
+
+#[test]
+fn offboard_attitude_and_body_rates_bypass_the_position_loop() {
+    let mut f = Flight::new();
+    f.airborne();
+    let hover = f.ap.controller_mut().hover_thrust_frac();
+    // Level at hover thrust: the height stays within a few decimetres for 2 s.
+    f.offboard(attitude_sp(Some(nalgebra::UnitQuaternion::identity()), [0.0; 3], hover));
+    let z0 = f.alt();
+    f.run(2.0);
+    assert_eq!(f.status().mode, Px4Mode::Offboard);
+    assert!((f.alt() - z0).abs() < 0.3, "height {} from {z0}", f.alt());
+    // Nose down 10° with thrust to carry the weight: it accelerates North.
+    let pitch = -10f64.to_radians();
+    let q = nalgebra::UnitQuaternion::from_euler_angles(0.0, pitch, 0.0);
+    f.stream(attitude_sp(Some(q), [0.0; 3], hover / pitch.cos()));
+    f.run(3.0);
+    let (_, p, _) = f.state().att_frd_to_ned.euler_angles();
+    assert!((p - pitch).abs() < 0.02, "pitch {p}");
+    assert!(f.state().vel_ned.x > 3.0, "North at {} m/s", f.state().vel_ned.x);
+    // Body rates only: 0.5 rad/s of yaw turns the heading.
+    f.stream(attitude_sp(None, [0.0, 0.0, 0.5], hover));
+    let yaw0 = control::attitude::yaw_of(&f.state().att_frd_to_ned);
+    f.run(2.0);
+    let turned = modes::wrap_pi(control::attitude::yaw_of(&f.state().att_frd_to_ned) - yaw0);
+    assert!((turned - 1.0).abs() < 0.1, "turned {turned} rad in 2 s");
+    // Back to a velocity setpoint: the position loop takes over again and stops it.
+    // (The velocity loop restarts with its integrator at zero: it is reset while an attitude
+    // target is flown. From ~5 m/s it then overshoots to -0.4 m/s and settles in ~10 s; a
+    // vehicle that had been flying the velocity loop at 5 m/s, its integrator holding the
+    // drag, stops without overshoot.)
+    f.stream(vel_sp([0.0, 0.0, 0.0]));
+    f.run(10.0);
+    assert!(f.state().vel_ned.norm() < 0.15, "{}", f.state().vel_ned);
 }
