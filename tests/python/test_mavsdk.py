@@ -2,7 +2,7 @@
 
 This is the path a MAVSDK user takes against a PX4 SITL: connect on the API link, wait for
 the autopilot, check health, arm, take off, fly offboard velocity setpoints (local NED,
-then body frame), stop, go to a location, land.
+then body frame) and an attitude, stop, go to a location, land.
 Real time only: MAVSDK's timeouts and retries assume it.
 """
 
@@ -13,7 +13,13 @@ import asyncio
 import pytest
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
-from mavsdk.asyncio.plugins.offboard import OffboardAsync, OffboardError, VelocityBodyYawspeed, VelocityNedYaw
+from mavsdk.asyncio.plugins.offboard import (
+    Attitude,
+    OffboardAsync,
+    OffboardError,
+    VelocityBodyYawspeed,
+    VelocityNedYaw,
+)
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 STEP_S = 0.1
@@ -104,6 +110,17 @@ async def flight(api_port: int):
         assert vel.north_m_s == pytest.approx(1.0, abs=0.2)
         assert abs(vel.east_m_s) < 0.2
         assert (await telemetry.flight_mode()).name == "OFFBOARD", "the body-frame stream keeps offboard"
+
+        # An attitude target (SET_ATTITUDE_TARGET): 10° of right roll, facing North, at about
+        # hover thrust (0.205 of the maximum for the simulated Bebop 2).
+        await offboard.set_attitude(Attitude(10.0, 0.0, 0.0, 0.21))
+
+        async def rolled():
+            e = await telemetry.attitude_euler()
+            return abs(e.roll_deg - 10.0) < 2.0 and abs(e.pitch_deg) < 2.0
+
+        await until("rolled 10° right", rolled, 5)
+        assert (await telemetry.flight_mode()).name == "OFFBOARD", "the attitude stream keeps offboard"
 
         await offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
 
