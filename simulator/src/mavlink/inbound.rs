@@ -104,10 +104,7 @@ pub fn plan_command(req: &CommandRequest, origin: &Geodetic) -> CommandPlan {
             // Param 7 is AMSL (in a COMMAND_INT with a relative-altitude frame, above home);
             // NaN (MAVSDK) or a value at or below home (pymavlink's 0) means "use
             // MIS_TAKEOFF_ALT".
-            let relative = matches!(
-                req.frame,
-                Some(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
-            );
+            let relative = req.frame.and_then(relative_altitude).unwrap_or(false);
             let above_home = f64::from(p[6]) - if relative { 0.0 } else { home_alt_amsl_m };
             let altitude_m = (p[6].is_finite() && above_home > 0.0).then_some(above_home);
             CommandPlan::Autopilot(AutopilotCommand::Takeoff { altitude_m })
@@ -185,14 +182,10 @@ pub fn setpoint_from_global_int(
     m: &SET_POSITION_TARGET_GLOBAL_INT_DATA,
     origin: &Geodetic,
 ) -> Result<OffboardSetpoint, SetpointReject> {
-    let frame = m.coordinate_frame as u8;
-    let alt_amsl_m = match frame {
-        // MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_INT: AMSL.
-        0 | 5 => f64::from(m.alt),
-        // MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT): above home.
-        3 | 6 => f64::from(m.alt) + origin.alt_amsl_m,
-        _ => return Err(SetpointReject::Frame(frame)),
+    let Some(relative) = relative_altitude(m.coordinate_frame) else {
+        return Err(SetpointReject::Frame(m.coordinate_frame as u8));
     };
+    let alt_amsl_m = f64::from(m.alt) + if relative { origin.alt_amsl_m } else { 0.0 };
     let target =
         Geodetic { lat_deg: f64::from(m.lat_int) * 1e-7, lon_deg: f64::from(m.lon_int) * 1e-7, alt_amsl_m };
     let uses_position = m.type_mask.bits() & type_mask::POSITION_IGNORE != type_mask::POSITION_IGNORE;
@@ -221,6 +214,18 @@ pub fn setpoint_from_global_int(
     setpoint_from_local_ned(&local, &UnitQuaternion::identity())
 }
 
+/// The altitude reference of a global frame: `Some(false)` AMSL, `Some(true)` above home,
+/// `None` for the others (a terrain height is not known here; local frames carry no
+/// coordinates).
+#[allow(deprecated)]
+fn relative_altitude(frame: MavFrame) -> Option<bool> {
+    match frame {
+        MavFrame::MAV_FRAME_GLOBAL | MavFrame::MAV_FRAME_GLOBAL_INT => Some(false),
+        MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT => Some(true),
+        _ => None,
+    }
+}
+
 /// `MAV_CMD_DO_REPOSITION` (MAVSDK's `goto_location`, a ground station's "go here"): p1
 /// ground speed (m/s, ≤ 0 or NaN: the default), p4 yaw (rad, as the spec, MAVSDK and PX4
 /// have it; NaN: keep), p5/p6 latitude and longitude (deg; in `COMMAND_INT` x/y in 1e-7 deg;
@@ -237,10 +242,10 @@ fn reposition(req: &CommandRequest, origin: &Geodetic) -> Option<AutopilotComman
         Some((x, y)) => (f64::from(x) * 1e-7, f64::from(y) * 1e-7),
         None => (f64::from(p[4]), f64::from(p[5])),
     };
+    // COMMAND_LONG (no frame): AMSL.
     let relative = match req.frame {
-        None | Some(MavFrame::MAV_FRAME_GLOBAL | MavFrame::MAV_FRAME_GLOBAL_INT) => false,
-        Some(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) => true,
-        Some(_) => return None,
+        None => false,
+        Some(frame) => relative_altitude(frame)?,
     };
     let alt_amsl_m = f64::from(p[6]) + if relative { origin.alt_amsl_m } else { 0.0 };
     if [lat_deg, lon_deg, alt_amsl_m, f64::from(p[3]), f64::from(p[0])].iter().any(|v| v.is_infinite()) {
